@@ -1,0 +1,34 @@
+# Two commands: `make run` (main job) and `make test` (test suite). Both create .venv if missing.
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+
+.PHONY: run test benchmark opensim-reference clean
+
+$(STAMP): pyproject.toml
+	test -d $(VENV) || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[test]'
+	touch $(STAMP)
+
+run: $(STAMP)
+	$(BIN)/cyclingocp demo --out results/demo
+
+test: $(STAMP)
+	$(BIN)/python -m pytest -q
+
+benchmark: $(STAMP)
+	$(BIN)/python benchmarks/workloop_single.py
+
+# OpenSim lives in its own environment: it cannot share a process with PyPI casadi.
+.venv-opensim/.installed: tools/requirements-opensim.txt
+	test -d .venv-opensim || $(PYTHON) -m venv .venv-opensim
+	.venv-opensim/bin/python -m pip install --quiet -r tools/requirements-opensim.txt
+	touch $@
+
+opensim-reference: .venv-opensim/.installed
+	.venv-opensim/bin/python tools/opensim_thelen_reference.py
+
+clean:
+	rm -rf $(VENV) .venv-opensim
