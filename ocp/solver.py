@@ -1,0 +1,59 @@
+"""How to solve: IPOPT through CasADi's nlpsol, exact Hessian and MUMPS by default."""
+from __future__ import annotations
+
+import time
+
+import casadi as ca
+import numpy as np
+
+from .solution import Solution
+from .transcription import Transcription
+
+
+class IpoptSolver:
+    """IPOPT settings.  ``options`` are passed as ``ipopt.<name>`` (e.g. {'mu_strategy': 'adaptive'}).
+
+    The transcription and the compiled NLP solver are cached on the problem, so solving again
+    (a new guess, changed constants) costs no rebuild.
+    """
+
+    def __init__(self, tol=1e-8, max_iter=3000, linear_solver="mumps", hessian="exact",
+                 print_level=0, expand=True, options=None):
+        if hessian not in ("exact", "limited-memory"):
+            raise ValueError("hessian must be 'exact' or 'limited-memory'.")
+        self.tol, self.max_iter, self.linear_solver = tol, max_iter, linear_solver
+        self.hessian, self.print_level, self.expand = hessian, print_level, expand
+        self.options = dict(options or {})
+
+    def _key(self):
+        return (self.tol, self.max_iter, self.linear_solver, self.hessian, self.print_level, self.expand,
+                tuple(sorted(self.options.items())))
+
+    def build(self, problem):
+        cache = getattr(problem, "_nlp_cache", None)
+        if cache is None or cache[0] is not problem._transcription or cache[1] != self._key():
+            t = time.perf_counter()
+            if problem._transcription is None:
+                problem._transcription = Transcription(problem)
+            tr = problem._transcription
+            opts = {"expand": self.expand, "print_time": False, "error_on_fail": False,
+                    "ipopt": {"tol": self.tol, "max_iter": self.max_iter, "linear_solver": self.linear_solver,
+                              "hessian_approximation": self.hessian, "print_level": self.print_level,
+                              "sb": "yes", **self.options}}
+            solver = ca.nlpsol(f"solver_{problem.name}", "ipopt", tr.nlp, opts)
+            problem._nlp_cache = (tr, self._key(), solver, time.perf_counter() - t)
+        return problem._nlp_cache
+
+    def solve(self, problem, guess=None) -> Solution:
+        """Solve; ``guess`` may be a previous Solution (resampled onto this mesh)."""
+        tr, _, solver, build_time = self.build(problem)
+        w0 = tr.initial_guess(guess)
+        consts = tr.constant_values()
+        t = time.perf_counter()
+        res = solver(x0=w0, lbx=tr.lbw, ubx=tr.ubw, lbg=tr.lbg, ubg=tr.ubg, p=consts)
+        stats = dict(solver.stats())
+        stats.setdefault("t_wall_total", time.perf_counter() - t)
+        stats["build_time_s"] = build_time
+        w = np.array(res["x"]).ravel()
+        obj = float(res["f"]) * problem.objective[1]
+        return Solution(problem, tr, w, stats, obj, consts)

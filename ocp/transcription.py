@@ -1,0 +1,366 @@
+"""Direct transcription of an :class:`OptimalControlProblem` into a CasADi NLP.
+
+Each phase's right-hand side, path constraints and integrands are one SX
+``casadi.Function`` evaluated on all nodes at once with ``Function.map``; the NLP is
+assembled in MX and expanded to SX by the solver.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from .problem import Free, OptimalControlProblem, Phase
+from .schemes import Collocation, HermiteSimpson, Trapezoidal, _lagrange_matrices
+
+
+@dataclass
+class PhaseLayout:
+    state_grid: np.ndarray  # normalised [0, 1] times of state nodes
+    control_grid: np.ndarray  # normalised times of control nodes
+    slices: dict  # name -> (offset, rows, cols) in w for X/U/Z blocks
+    duration_index: int | None
+    interval_of_state: np.ndarray
+    interval_of_control: np.ndarray
+
+
+def _grid(scheme, N, taus, at_end):
+    g = [(k + t) / N for k in range(N) for t in taus]
+    if at_end:
+        g.append(1.0)
+    return np.array(g)
+
+
+class Transcription:
+    def __init__(self, ocp: OptimalControlProblem):
+        if not ocp.phases:
+            raise ValueError("the problem has no phase: add one with ocp.add_phase().")
+        if ocp.objective is None:
+            raise ValueError("the problem has no objective: call ocp.minimize() or ocp.maximize().")
+        for ph in ocp.phases:
+            ph.check()
+        self.ocp = ocp
+        self._w, self._lbw, self._ubw = [], [], []
+        self._g, self._lbg, self._ubg = [], [], []
+        self._offset = 0
+        self.layouts: list[PhaseLayout] = []
+        self._build()
+
+    # ------------------------------------------------------------------ variables
+    def _new_block(self, name, rows, cols, lower, upper, scale):
+        sym = ca.MX.sym(name, rows, cols)
+        self._w.append(ca.vec(sym))
+        lo = np.repeat(np.asarray(lower, float).reshape(rows, 1), cols, axis=1) if np.ndim(lower) <= 1 else lower
+        hi = np.repeat(np.asarray(upper, float).reshape(rows, 1), cols, axis=1) if np.ndim(upper) <= 1 else upper
+        sc = np.asarray(scale, float).reshape(rows, 1)
+        lo, hi = lo / sc, hi / sc
+        self._lbw.append(lo.ravel(order="F"))
+        self._ubw.append(hi.ravel(order="F"))
+        start = self._offset
+        self._offset += rows * cols
+        value = ca.mtimes(ca.diag(ca.DM(sc.ravel())), sym) if rows else sym
+        return value, (start, rows, cols, sc.ravel())
+
+    def _constrain(self, expr, lower, upper):
+        expr = ca.vec(expr)
+        n = expr.numel()
+        self._g.append(expr)
+        self._lbg.append(np.broadcast_to(np.asarray(lower, float).ravel(order="F"), (n,)) if np.size(lower) in (1, n)
+                         else np.asarray(lower).ravel(order="F"))
+        self._ubg.append(np.broadcast_to(np.asarray(upper, float).ravel(order="F"), (n,)) if np.size(upper) in (1, n)
+                         else np.asarray(upper).ravel(order="F"))
+
+    # ------------------------------------------------------------------ build
+    def _build(self):
+        ocp = self.ocp
+        self.blocks = {}
+        # start time
+        if isinstance(ocp.start_time_spec, Free):
+            s = ocp.start_time_spec
+            t0, self.blocks["t0"] = self._new_block("t0", 1, 1, s.lower, s.upper, 1.0)
+        else:
+            t0 = ca.MX(float(ocp.start_time_spec))
+        self.constants_mx = ca.MX.sym("constants", sum(c.size for c in ocp.constants))
+        self.param_values = []
+        P_parts = []
+        for p in ocp.parameters:
+            val, self.blocks[("param", p.name)] = self._new_block(p.name, p.size, 1, p.lower, p.upper, p.scale)
+            P_parts.append(val)
+        P = ca.vertcat(*P_parts) if P_parts else ca.MX(0, 1)
+        C = self.constants_mx
+
+        placeholder_syms, placeholder_vals = [], []
+        for p, val in zip(ocp.parameters, P_parts):
+            placeholder_syms.append(p.symbol)
+            placeholder_vals.append(val)
+        offset = 0
+        for c in ocp.constants:
+            placeholder_syms.append(c.symbol)
+            placeholder_vals.append(C[offset:offset + c.size])
+            offset += c.size
+
+        t_start = t0
+        self.phase_values = []
+        for ph in ocp.phases:
+            vals = self._build_phase(ph, t_start, P, C)
+            self.phase_values.append(vals)
+            placeholder_syms += [ph.start_time, ph.duration]
+            placeholder_vals += [t_start, vals["T"]]
+            for sym, integrand_val in vals["integrals"]:
+                placeholder_syms.append(sym)
+                placeholder_vals.append(integrand_val)
+            for sym, name, where in ph.boundary_placeholders:
+                X = vals["X"][name]
+                placeholder_syms.append(sym)
+                placeholder_vals.append(X[:, 0] if where == "initial" else X[:, -1])
+            t_start = t_start + vals["T"]
+
+        # phase links and periodicity
+        for prev, ph in zip(ocp.phases[:-1], ocp.phases[1:]):
+            if not ph.link:
+                continue
+            a, b = self.phase_values[prev.index]["X"], self.phase_values[ph.index]["X"]
+            for v in ph.of_kind("state"):
+                if v.name in a:
+                    self._constrain((b[v.name][:, 0] - a[v.name][:, -1]) / v.scale, 0.0, 0.0)
+        if ocp.periodic_states:
+            first, last = self.phase_values[0]["X"], self.phase_values[-1]["X"]
+            for name, off in ocp.periodic_states.items():
+                if name not in first or name not in last:
+                    raise ValueError(f"periodic state '{name}' must exist in the first and last phase.")
+                sc = ocp.phases[0].variable(name).scale
+                self._constrain((last[name][:, -1] - first[name][:, 0] - off) / sc, 0.0, 0.0)
+
+        # boundary constraints and objective on placeholders
+        outs = [ocp.objective[0]] + [c[0] for c in ocp.boundary_constraints]
+        fb = ca.Function("boundary", placeholder_syms, outs, {"allow_free": False}) if placeholder_syms else \
+            ca.Function("boundary", [], outs)
+        res = fb(*placeholder_vals)
+        if not isinstance(res, (list, tuple)):
+            res = [res]
+        self.objective_expr = res[0]
+        for (expr, lo, hi, sc), val in zip(ocp.boundary_constraints, res[1:]):
+            self._constrain(val / sc, lo / sc, hi / sc)
+        self.boundary_function = fb
+        self.placeholder_values = placeholder_vals
+
+        self.w = ca.vertcat(*self._w)
+        self.lbw = np.concatenate(self._lbw)
+        self.ubw = np.concatenate(self._ubw)
+        self.g = ca.vertcat(*self._g) if self._g else ca.MX(0, 1)
+        self.lbg = np.concatenate(self._lbg) if self._lbg else np.zeros(0)
+        self.ubg = np.concatenate(self._ubg) if self._ubg else np.zeros(0)
+        self.f = self.objective_expr / ocp.objective[1]
+        self.nlp = {"x": self.w, "f": self.f, "g": self.g, "p": self.constants_mx}
+
+    def _build_phase(self, ph: Phase, t_start, P, C):
+        sch, N = ph.scheme, ph.intervals
+        sg = _grid(sch, N, sch.state_tau, True)
+        cg = _grid(sch, N, sch.control_tau, sch.control_at_end)
+        n_s, n_c = len(sg), len(cg)
+        if isinstance(ph.duration_spec, Free):
+            d = ph.duration_spec
+            T, self.blocks[("T", ph.index)] = self._new_block(f"T_{ph.name}", 1, 1, d.lower, d.upper,
+                                                              max(abs(d.initial_guess), 1e-3))
+        else:
+            T = ca.MX(ph.duration_spec)
+        X, U, Z = {}, {}, {}
+        for v in ph.variables:
+            if v.kind == "state":
+                lo = np.repeat(v.lower[:, None], n_s, axis=1)
+                hi = np.repeat(v.upper[:, None], n_s, axis=1)
+                if v.initial is not None:
+                    lo[:, 0], hi[:, 0] = v.initial
+                if v.final is not None:
+                    lo[:, -1], hi[:, -1] = v.final
+                X[v.name], self.blocks[(ph.index, v.name)] = self._new_block(f"{v.name}_{ph.name}", v.size, n_s,
+                                                                            lo, hi, v.scale)
+            elif v.kind in ("control", "algebraic"):
+                target = U if v.kind == "control" else Z
+                target[v.name], self.blocks[(ph.index, v.name)] = self._new_block(
+                    f"{v.name}_{ph.name}", v.size, n_c, v.lower, v.upper, v.scale)
+        states, controls, algs = ph.of_kind("state"), ph.of_kind("control"), ph.of_kind("algebraic")
+        Xm = ca.vertcat(*[X[v.name] for v in states]) if states else ca.MX(0, n_s)
+        Um = ca.vertcat(*[U[v.name] for v in controls]) if controls else ca.MX(0, n_c)
+        Zm = ca.vertcat(*[Z[v.name] for v in algs]) if algs else ca.MX(0, n_c)
+        xscale = np.concatenate([v.scale for v in states]) if states else np.zeros(0)
+
+        path = ca.vertcat(*[p[0] for p in ph.path_constraints]) if ph.path_constraints else ca.SX(0, 1)
+        quad = ca.vertcat(*[q[1] for q in ph.integrals]) if ph.integrals else ca.SX(0, 1)
+        syms = [ph.time, ph.symbols("state"), ph.symbols("control"), ph.symbols("algebraic"),
+                self._sx_params(), self._sx_constants()]
+        F = ca.Function(f"rhs_{ph.name}", syms, [ph.state_rates(), path, quad],
+                        ["t", "x", "u", "z", "p", "c"], ["xdot", "path", "quad"])
+        self._check_free(F, ph)
+        # state values at the control nodes (where the dynamics are evaluated)
+        if isinstance(sch, Collocation):
+            d = sch.degree
+            stride = d if sch.points == "radau" else d + 1
+            Xc = Xm[:, [k * stride + j for k in range(N) for j in range(1, d + 1)]]
+        else:
+            Xc = Xm
+        tc = t_start + T * ca.DM(cg).T
+        Fm = F.map(n_c)
+        xdot, pathv, quadv = Fm(tc, Xc, Um, Zm, ca.repmat(P, 1, n_c), ca.repmat(C, 1, n_c))
+        h = T / N
+        iscale = ca.DM(1.0 / xscale) if len(xscale) else ca.DM(0, 1)
+
+        def scaled(expr):
+            return ca.mtimes(ca.diag(iscale), expr) if len(xscale) else expr
+
+        nx = Xm.shape[0]
+        if nx:
+            if isinstance(sch, Collocation):
+                Cm, D, _ = sch.matrices()
+                for j in range(1, d + 1):
+                    acc = 0
+                    for r in range(d + 1):
+                        acc = acc + Cm[r, j] * Xm[:, [k * stride + r for k in range(N)]]
+                    fj = xdot[:, [k * d + (j - 1) for k in range(N)]]
+                    self._constrain(scaled(acc - h * fj), 0.0, 0.0)
+                if sch.points == "legendre":
+                    acc = 0
+                    for r in range(d + 1):
+                        acc = acc + D[r] * Xm[:, [k * stride + r for k in range(N)]]
+                    self._constrain(scaled(Xm[:, [(k + 1) * stride for k in range(N)]] - acc), 0.0, 0.0)
+            elif isinstance(sch, Trapezoidal):
+                self._constrain(scaled(Xm[:, 1:] - Xm[:, :-1] - h / 2 * (xdot[:, 1:] + xdot[:, :-1])), 0.0, 0.0)
+            elif isinstance(sch, HermiteSimpson):
+                a, mid, b = Xm[:, 0:-1:2], Xm[:, 1::2], Xm[:, 2::2]
+                fa, fm, fb = xdot[:, 0:-1:2], xdot[:, 1::2], xdot[:, 2::2]
+                self._constrain(scaled(mid - (a + b) / 2 - h / 8 * (fa - fb)), 0.0, 0.0)
+                self._constrain(scaled(b - a - h / 6 * (fa + 4 * fm + fb)), 0.0, 0.0)
+        # path constraints at control nodes
+        row = 0
+        for expr, lo, hi, sc in ph.path_constraints:
+            n = expr.numel()
+            val = pathv[row:row + n, :]
+            isc = ca.DM(1.0 / sc)
+            self._constrain(ca.mtimes(ca.diag(isc), val), np.repeat((lo / sc)[:, None], n_c, 1),
+                            np.repeat((hi / sc)[:, None], n_c, 1))
+            row += n
+        # quadratures
+        integrals = []
+        if ph.integrals:
+            if isinstance(sch, Collocation):
+                wq = _lagrange_matrices(sch.tau)[2]
+                weights = np.tile(wq, N) * (1.0 / N)
+            elif isinstance(sch, Trapezoidal):
+                weights = np.full(n_c, 1.0 / N)
+                weights[0] = weights[-1] = 0.5 / N
+            else:
+                weights = np.zeros(n_c)
+                weights[0:-1:2] += 1.0 / (6 * N)
+                weights[2::2] += 1.0 / (6 * N)
+                weights[1::2] += 4.0 / (6 * N)
+            q = T * ca.mtimes(quadv, ca.DM(weights))
+            for i, (sym, _) in enumerate(ph.integrals):
+                integrals.append((sym, q[i]))
+        interval_s = np.minimum((sg * N).astype(int), N - 1)
+        interval_c = np.minimum((cg * N - 1e-12).astype(int), N - 1) if isinstance(sch, Collocation) else \
+            np.minimum((cg * N).astype(int), N - 1)
+        self.layouts.append(PhaseLayout(sg, cg, {}, None, interval_s, interval_c))
+        return {"T": T, "X": X, "U": U, "Z": Z, "integrals": integrals, "F": F, "tc": tc}
+
+    def _sx_params(self):
+        ps = self.ocp.parameters
+        return ca.vertcat(*[p.symbol for p in ps]) if ps else ca.SX(0, 1)
+
+    def _sx_constants(self):
+        cs = self.ocp.constants
+        return ca.vertcat(*[c.symbol for c in cs]) if cs else ca.SX(0, 1)
+
+    def _check_free(self, F, ph):
+        if F.has_free():
+            names = [str(s) for s in F.free_sx()]
+            raise ValueError(f"phase '{ph.name}': expressions use symbols that are not variables of this "
+                             f"phase or the problem: {names}. Boundary placeholders (initial/final/integral/"
+                             f"duration) belong in ocp.constraint or the objective, not in dynamics or path "
+                             f"constraints.")
+
+    # ------------------------------------------------------------------ guesses and unpacking
+    def constant_values(self):
+        vals = [c.guess for c in self.ocp.constants]
+        return np.concatenate(vals) if vals else np.zeros(0)
+
+    def phase_times(self, i, t0, durations):
+        start = t0 + sum(durations[:i])
+        lay = self.layouts[i]
+        return start + durations[i] * lay.state_grid, start + durations[i] * lay.control_grid
+
+    def initial_guess(self, previous=None):
+        ocp = self.ocp
+        w0 = np.zeros(self._offset)
+
+        def put(key, values):
+            start, rows, cols, sc = self.blocks[key]
+            arr = np.asarray(values, float).reshape(rows, cols) if np.size(values) == rows * cols else \
+                np.repeat(np.asarray(values, float).reshape(rows, 1), cols, axis=1)
+            w0[start:start + rows * cols] = (arr / sc[:, None]).ravel(order="F")
+
+        # times
+        if isinstance(ocp.start_time_spec, Free):
+            t0 = previous.start_time if previous is not None else ocp.start_time_spec.initial_guess
+            put("t0", [t0])
+        else:
+            t0 = float(ocp.start_time_spec)
+        durations = []
+        for ph in ocp.phases:
+            if isinstance(ph.duration_spec, Free):
+                T = previous.phases[ph.index].duration if previous is not None and ph.index < len(previous.phases) \
+                    else ph.duration_spec.initial_guess
+                put(("T", ph.index), [T])
+            else:
+                T = ph.duration_spec
+            durations.append(T)
+        for p in ocp.parameters:
+            val = previous.parameter(p.name) if previous is not None and p.name in previous.parameters else p.guess
+            put(("param", p.name), self._default_guess(p) if val is None else val)
+        for ph in ocp.phases:
+            ts, tcn = self.phase_times(ph.index, t0, durations)
+            prev_phase = previous.phases[ph.index] if previous is not None and ph.index < len(previous.phases) else None
+            for v in ph.variables:
+                grid = ts if v.kind == "state" else tcn
+                if prev_phase is not None and v.name in prev_phase.names:
+                    # resample the previous solution on this grid (relative phase time)
+                    rel = (grid - grid[0]) / max(grid[-1] - grid[0], 1e-300) if len(grid) > 1 else grid * 0
+                    pt = prev_phase.start_time + rel * prev_phase.duration
+                    vals = prev_phase.interpolate(v.name, pt)
+                    vals = np.atleast_2d(vals) if v.size > 1 else np.atleast_2d(vals)
+                    vals = vals.reshape(v.size, -1) if vals.shape[0] != v.size else vals
+                elif callable(v.guess):
+                    vals = np.array([np.asarray(v.guess(t), float).ravel() for t in grid]).T.reshape(v.size, -1)
+                elif v.guess is not None:
+                    vals = np.asarray(v.guess, float)
+                else:
+                    vals = self._default_guess(v)
+                put((ph.index, v.name), vals)
+        return np.clip(w0, self.lbw, self.ubw)
+
+    @staticmethod
+    def _default_guess(v):
+        lo, hi = v.lower, v.upper
+        finite = np.isfinite(lo) & np.isfinite(hi)
+        g = np.where(finite, 0.5 * (np.where(finite, lo, 0) + np.where(finite, hi, 0)), 0.0)
+        return np.clip(g, lo, hi)
+
+    def unpack(self, w):
+        w = np.asarray(w, float).ravel()
+        ocp = self.ocp
+
+        def get(key):
+            start, rows, cols, sc = self.blocks[key]
+            return w[start:start + rows * cols].reshape(rows, cols, order="F") * sc[:, None]
+
+        t0 = float(get("t0")[0, 0]) if "t0" in self.blocks else float(ocp.start_time_spec)
+        durations = [float(get(("T", ph.index))[0, 0]) if ("T", ph.index) in self.blocks else ph.duration_spec
+                     for ph in ocp.phases]
+        params = {p.name: get(("param", p.name))[:, 0] for p in ocp.parameters}
+        phases = []
+        for ph in ocp.phases:
+            ts, tcn = self.phase_times(ph.index, t0, durations)
+            values = {v.name: get((ph.index, v.name)) for v in ph.variables}
+            phases.append(dict(state_time=ts, control_time=tcn, values=values, duration=durations[ph.index],
+                               start_time=t0 + sum(durations[:ph.index])))
+        return t0, durations, params, phases
