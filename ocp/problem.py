@@ -185,6 +185,9 @@ class Phase:
 
     def _boundary(self, sym, where):
         var = self._var_of(sym, "state")
+        for ph, name, w in self.boundary_placeholders:
+            if name == var.name and w == where:
+                return ph
         ph = ca.SX.sym(f"{where}_{var.name}_{self.name}", var.size)
         self.boundary_placeholders.append((ph, var.name, where))
         return ph

@@ -6,15 +6,14 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 
-def resimulate(solution, rhs=None, x0=None, rtol=1e-10, atol=1e-10, method="DOP853", max_step=np.inf,
-               t_eval_per_phase=200):
+def resimulate(solution, rhs=None, x0=None, rtol=1e-10, atol=1e-10, method="DOP853", max_step=np.inf):
     """Integrate every phase in turn from the solution's initial state, controls interpolated.
 
     ``rhs(t, x, phase_solution)`` may be given (required when a phase has algebraic variables,
     e.g. an explicit muscle model checking an implicit one); by default the phase's own dynamics
     are used.  States pass to the next phase by name.  Returns a list of dicts with times ``t``,
     simulated ``states`` {name: array} and the largest deviation ``max_error`` {name: float}
-    from the collocation states on the same times.
+    from the collocation states at the state nodes.
     """
     out = []
     carry = None
@@ -51,7 +50,8 @@ def resimulate(solution, rhs=None, x0=None, rtol=1e-10, atol=1e-10, method="DOP8
             def fun(t, x, ps=ps):
                 return np.asarray(rhs(t, x, ps), float).ravel()
         t_end = ps.start_time + ps.duration
-        t_eval = np.linspace(ps.start_time, t_end, t_eval_per_phase)
+        # compare at the state nodes, where the transcription defines the states exactly
+        t_eval = np.clip(ps.state_time, ps.start_time, t_end)
         sol = solve_ivp(fun, (ps.start_time, t_end), start, method=method, rtol=rtol, atol=atol,
                         t_eval=t_eval, max_step=max_step)
         if not sol.success:
@@ -60,7 +60,7 @@ def resimulate(solution, rhs=None, x0=None, rtol=1e-10, atol=1e-10, method="DOP8
         row = 0
         for v, n in zip(states, sizes):
             sim[v.name] = sol.y[row:row + n] if n > 1 else sol.y[row]
-            ref = ps.interpolate(v.name, sol.t)
+            ref = ps.nodes(v.name)[1]
             err[v.name] = float(np.max(np.abs(np.atleast_2d(ref) - np.atleast_2d(sim[v.name]))))
             row += n
         carry = {v.name: sol.y[sum(sizes[:i]):sum(sizes[:i + 1]), -1] for i, v in enumerate(states)}

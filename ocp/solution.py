@@ -203,18 +203,24 @@ class Solution:
         """Value of a boundary expression (placeholders, parameters, constants) at the solution."""
         self._check_sealed()
         tr = self._transcription
-        syms = tr.boundary_function.name_in()
         f_vals = ca.Function("placeholders", [tr.w, tr.constants_mx], tr.placeholder_values)
         vals = f_vals(self._w, self._constants)
-        vals = vals if isinstance(vals, (list, tuple)) else [vals]
-        ocp = self.problem
-        phs = [p.symbol for p in ocp.parameters] + [c.symbol for c in ocp.constants]
-        for ph in ocp.phases:
-            phs += [ph.start_time, ph.duration] + [s for s, _ in ph.integrals] + \
-                   [s for s, _, _ in ph.boundary_placeholders]
-        f = ca.Function("value", phs, [ca.SX(expr) if not isinstance(expr, ca.SX) else expr])
-        out = np.array(f(*vals))
-        return float(out) if out.size == 1 else out.ravel()
+        vals = list(vals) if isinstance(vals, (list, tuple)) else [vals]
+        syms, nums = list(tr.placeholder_symbols), [np.array(v) for v in vals]
+        known = {id(s) for s in syms}
+        for ps in self.phases:  # boundary placeholders created after the problem was transcribed
+            for sym, name, where in ps.phase.boundary_placeholders:
+                if not any(ca.is_equal(sym, s) for s in syms):
+                    t, v = ps.nodes(name)
+                    syms.append(sym)
+                    nums.append(v[:, 0] if where == "initial" else v[:, -1])
+        expr = ca.SX(expr) if not isinstance(expr, ca.SX) else expr
+        f = ca.Function("value", syms, [expr], {"allow_free": True})
+        if f.has_free():
+            raise ValueError(f"value(): the expression uses symbols unknown to this solution: {f.free_sx()}; "
+                             "integrals must be declared before solving.")
+        out = np.array(f(*nums))
+        return out.item() if out.size == 1 else out.ravel()
 
     def sample(self, expr, phase=0, grid="control"):
         return self.phase(phase).sample(expr, grid)

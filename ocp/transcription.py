@@ -143,6 +143,7 @@ class Transcription:
         for (expr, lo, hi, sc), val in zip(ocp.boundary_constraints, res[1:]):
             self._constrain(val / sc, lo / sc, hi / sc)
         self.boundary_function = fb
+        self.placeholder_symbols = placeholder_syms
         self.placeholder_values = placeholder_vals
 
         self.w = ca.vertcat(*self._w)

@@ -1,0 +1,151 @@
+"""Known-answer problems for the collocation core: phases, periodicity, parameters, failure."""
+import casadi as ca
+import numpy as np
+import pytest
+
+from ocp import Free, IpoptSolver, OptimalControlProblem, SolveFailedError
+from ocp.simulate import resimulate
+
+
+def bang_bang(scheme="radau3"):
+    """Minimum-time double integrator 0 -> 1 at rest, |u| <= 1: switch at t = 1, T = 2."""
+    ocp = OptimalControlProblem("min_time")
+    accel = ocp.add_phase(Free(0.01, 10, 0.3), 4, scheme, name="accelerate")
+    x = accel.state("x", initial=0.0)
+    v = accel.state("v", initial=0.0)
+    accel.dynamics({x: v, v: 1.0})
+    brake = ocp.add_phase(Free(0.01, 10, 0.3), 4, scheme, name="brake")
+    x2 = brake.state("x", final=1.0)
+    v2 = brake.state("v", final=0.0)
+    brake.dynamics({x2: v2, v2: -1.0})
+    ocp.minimize(accel.duration + brake.duration)
+    return ocp
+
+
+@pytest.mark.parametrize("scheme", ["radau3", "legendre2", "trapezoidal", "hermite-simpson"])
+def test_bang_bang_switching_time_is_a_phase_boundary(scheme):
+    sol = IpoptSolver().solve(bang_bang(scheme))
+    assert sol.success
+    assert sol.durations[0] == pytest.approx(1.0, abs=1e-6)
+    assert sol.objective == pytest.approx(2.0, abs=1e-6)
+    # states continuous across the boundary, and the dynamics re-simulate
+    assert sol.phase("brake").interpolate("v", sol.phase("brake").start_time) == pytest.approx(1.0, abs=1e-6)
+    for seg in resimulate(sol):
+        assert max(seg["max_error"].values()) < 1e-6
+
+
+def test_single_phase_free_control_matches_bang_bang():
+    ocp = OptimalControlProblem("min_time_free_u")
+    ph = ocp.add_phase(Free(0.1, 10, 1.0), 40, "radau3")
+    x = ph.state("x", initial=0.0, final=1.0)
+    v = ph.state("v", initial=0.0, final=0.0)
+    u = ph.control("u", -1, 1)
+    ph.dynamics({x: v, v: u})
+    ocp.minimize(ph.duration)
+    sol = IpoptSolver().solve(ocp)
+    assert sol.success
+    assert sol.objective == pytest.approx(2.0, rel=1e-4)
+
+
+def test_periodic_problem_recovers_the_periodic_solution():
+    """dx/dt = -x + sin t + u, periodic over 2 pi, min int u^2: u = 0, x = (sin t - cos t)/2."""
+    ocp = OptimalControlProblem("periodic")
+    ph = ocp.add_phase(2 * np.pi, 30, "radau3")
+    x = ph.state("x")
+    u = ph.control("u")
+    ph.dynamics({x: -x + ca.sin(ph.time) + u})
+    ocp.periodic()
+    ocp.minimize(ph.integral(u ** 2))
+    sol = IpoptSolver().solve(ocp)
+    assert sol.success
+    t, xv = sol.sample(x, grid="state")
+    assert np.max(np.abs(xv - (np.sin(t) - np.cos(t)) / 2)) < 1e-5
+    assert sol.value(ph.final(x) - ph.initial(x)) == pytest.approx(0.0, abs=1e-9)
+
+
+def test_free_parameter_and_constant():
+    """Choose k so that x(1) = target for dx/dt = -k x, x(0) = 1: k = -ln(target)."""
+    ocp = OptimalControlProblem("parameter")
+    k = ocp.parameter("k", 0, 10, guess=1.0)
+    target = ocp.constant("target", 0.5)
+    ph = ocp.add_phase(1.0, 10, "legendre3")
+    x = ph.state("x", initial=1.0)
+    ph.dynamics({x: -k * x})
+    ocp.constraint(ph.final(x) - target)
+    ocp.minimize(0)
+    solver = IpoptSolver()
+    sol = solver.solve(ocp)
+    assert sol.success and sol.parameter("k") == pytest.approx(np.log(2), rel=1e-9)
+    ocp.set_constant("target", 0.25)  # no rebuild: the constant is an NLP parameter
+    sol2 = solver.solve(ocp, guess=sol)
+    assert sol2.parameter("k") == pytest.approx(np.log(4), rel=1e-9)
+
+
+def test_guess_from_function_and_previous_solution():
+    ocp = OptimalControlProblem("guess")
+    ph = ocp.add_phase(1.0, 10)
+    x = ph.state("x", initial=0.0, guess=lambda t: t)
+    u = ph.control("u", guess=1.0)
+    ph.dynamics({x: u})
+    ocp.minimize(ph.integral((x - 1) ** 2 + 0.1 * u ** 2))
+    tr_guess = ocp  # build and check that the guess lands on the nodes
+    sol = IpoptSolver().solve(tr_guess)
+    w0 = ocp._transcription.initial_guess()
+    t_state = ocp._transcription.layouts[0].state_grid
+    start, rows, cols, sc = ocp._transcription.blocks[(0, "x")]
+    assert np.allclose(w0[start:start + cols], t_state)
+    # re-solving from the optimum converges at once
+    sol2 = IpoptSolver().solve(ocp, guess=sol)
+    assert sol2.success and sol2.iterations <= 2
+    assert sol2.objective == pytest.approx(sol.objective, rel=1e-10)
+
+
+def test_failed_solve_is_sealed():
+    ocp = OptimalControlProblem("infeasible")
+    ph = ocp.add_phase(1.0, 10)
+    x = ph.state("x", initial=0.0, final=5.0)
+    u = ph.control("u", -1, 1)
+    ph.dynamics({x: u})
+    ocp.minimize(ph.integral(u ** 2))
+    sol = IpoptSolver().solve(ocp)
+    assert not sol.success
+    assert "Infeasible" in sol.status
+    with pytest.raises(SolveFailedError, match="Infeasible"):
+        sol.objective
+    with pytest.raises(SolveFailedError):
+        sol.to_dataframe()
+    assert sol.unseal().phase(0).interpolate("x", 0.5) is not None
+
+
+def test_iteration_limit_is_a_failure():
+    sol = IpoptSolver(max_iter=1).solve(bang_bang())
+    assert not sol.success and sol.status == "Maximum_Iterations_Exceeded"
+
+
+def test_sample_any_expression_and_dataframe():
+    ocp = bang_bang()
+    sol = IpoptSolver().solve(ocp)
+    brake = ocp.phases[1]
+    x, v = brake.variable("x").symbol, brake.variable("v").symbol
+    grid = np.linspace(1.0, 2.0, 11)
+    t, energy = sol.sample(0.5 * v ** 2 + x, phase="brake", grid=grid)
+    # exact: v = 2 - t, x = 1 - (2 - t)^2 / 2 -> energy = 1 on the whole braking phase
+    assert np.allclose(energy, 1.0, atol=1e-8)
+    df = sol.to_dataframe()
+    assert {"time", "phase", "x", "v"} <= set(df.columns)
+    assert set(df.phase) == {"accelerate", "brake"}
+
+
+def test_bad_problem_definitions_fail_clearly():
+    ocp = OptimalControlProblem()
+    with pytest.raises(ValueError, match="duration must be > 0"):
+        ocp.add_phase(-1.0)
+    ph = ocp.add_phase(1.0)
+    x = ph.state("x")
+    with pytest.raises(ValueError, match="no dynamics"):
+        ocp.minimize(0)
+        IpoptSolver().solve(ocp)
+    with pytest.raises(ValueError, match="already exists"):
+        ph.state("x")
+    with pytest.raises(ValueError, match="unknown transcription"):
+        ocp.add_phase(1.0, scheme="euler")
