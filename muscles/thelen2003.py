@@ -34,7 +34,12 @@ K_TOE = 3.0
 
 @dataclass(frozen=True)
 class Smoothing:
-    """Widths of the smooth forms (dimensionless, in the units of each curve's argument)."""
+    """Widths of the smooth forms (dimensionless, in the units of each curve's argument).
+
+    With these defaults the smooth curves differ from OpenSim's exact ones by at most
+    (normalised force, tests/test_thelen_smooth.py): tendon 4e-4, passive fibre 4.4e-4,
+    force-velocity multiplier 8e-3 at a = 0.01 and 2.2e-3 at a = 1 (active force a f_V: < 2.2e-3).
+    """
 
     tendon_strain: float = 2e-4  # softplus width at zero tendon strain
     passive_length: float = 5e-3  # softplus width at l_M/l_opt = 1
