@@ -1,0 +1,86 @@
+"""Properties of the van Soest & Bobbert muscle and Hatze activation (SPEC 2.3)."""
+import casadi as ca
+import numpy as np
+import pytest
+
+from muscles.van_soest import VanSoestMuscles, read_constants
+
+MUS = VanSoestMuscles(("VAS",), 5250.0, 0.093, 0.160)
+C = read_constants()
+
+
+def test_constants_come_from_the_data_file():
+    assert MUS.constants.arel == C["arel"] == 0.41
+    assert MUS.constants.brel == C["brel"] == 5.2
+    assert MUS.activation_dynamics.eta == C["eta"]
+
+
+def test_max_shortening_velocity_is_brel_over_arel():
+    v_max = -C["brel"] / C["arel"]  # l_opt/s at q = 1, optimal length
+    assert MUS.ce_force(1.0, 1.0, v_max) == pytest.approx(0.0, abs=1e-12)
+    assert MUS.ce_force(1.0, 1.0, v_max * 0.99) > 0
+    assert MUS.ce_velocity(1.0, 1.0, 0.0) == pytest.approx(v_max, rel=1e-12)
+
+
+@pytest.mark.parametrize("q,lce", [(1.0, 1.0), (0.5, 0.9), (0.2, 1.1)])
+def test_force_velocity_continuous_with_slope_ratio_two(q, lce):
+    h = 1e-7
+    f0 = MUS.ce_force(q, lce, 0.0)
+    fisom = MUS.force_length(lce)
+    assert f0 == pytest.approx(q * fisom, rel=1e-12)
+    left = (f0 - MUS.ce_force(q, lce, -h)) / h
+    right = (MUS.ce_force(q, lce, h) - f0) / h
+    assert right / left == pytest.approx(C["slopfac"], rel=1e-5)
+
+
+def test_eccentric_asymptote():
+    for q, lce in [(1.0, 1.0), (0.4, 0.85)]:
+        f = MUS.ce_force(q, lce, 1e6)
+        assert f == pytest.approx(C["fasympt"] * q * MUS.force_length(lce), rel=1e-5)
+
+
+def test_inverse_force_velocity_round_trip():
+    v = np.linspace(-10, 3, 2001)
+    for q, lce in [(1.0, 1.0), (0.6, 1.2), (0.35, 0.8)]:
+        f = MUS.ce_force(q, lce, v)
+        fisom, *_ = MUS._hill(q, lce)
+        inside = f / q < fisom + 0.95 * (C["fasympt"] * fisom - fisom)
+        assert np.allclose(MUS.ce_velocity(q, lce, f[inside]), v[inside], atol=1e-9)
+
+
+def test_hatze_active_state_limits():
+    act = MUS.activation_dynamics
+    assert act.active_state(0.0, 1.0) == pytest.approx(C["q0"], rel=1e-12)
+    q_max = act.active_state(act.steady_gamma(1.0), 1.0)
+    assert 0.99 < q_max < 1.0
+    gam = np.linspace(0, C["c"], 50)
+    assert np.all(np.diff(act.active_state(gam, 1.0)) > 0)
+    # length dependence: shorter CE needs more calcium for the same active state
+    assert act.active_state(0.3 * C["c"], 0.8) < act.active_state(0.3 * C["c"], 1.2)
+    assert act.derivative(1.0, C["c"]) == pytest.approx(0.0)
+
+
+def test_see_force_is_fmax_at_four_percent_strain():
+    ls = MUS.tendon_slack_length
+    assert MUS.see_force(ls * (1 + C["see_strain"]))[0] == pytest.approx(1.0, rel=1e-12)
+    assert MUS.see_force(ls * 0.99)[0] == 0.0
+
+
+def test_pee_half_fmax_at_one_plus_width():
+    lopt = MUS.optimal_fiber_length
+    assert MUS.pee_force(lopt * (1 + C["width"]))[0] == pytest.approx(0.5, rel=1e-12)
+    assert MUS.pee_force(lopt * 1.39)[0] == 0.0
+
+
+def test_smooth_form_close_and_symbolic():
+    v = np.linspace(-8, 3, 4001)
+    dev = np.abs(MUS.ce_force(1.0, 1.0, v, smooth=True) - MUS.ce_force(1.0, 1.0, v)).max()
+    assert 0 < dev < 0.01
+    q, l, vv = ca.SX.sym("q"), ca.SX.sym("l"), ca.SX.sym("v")
+    f = ca.Function("f", [q, l, vv], [MUS.ce_force(q, l, vv, smooth=True)])
+    assert float(f(0.7, 1.05, -1.0)) == pytest.approx(float(MUS.ce_force(0.7, 1.05, -1.0, smooth=True)))
+
+
+def test_bad_parameters():
+    with pytest.raises(ValueError, match="SOL.*F_max"):
+        VanSoestMuscles(("SOL",), -3000.0, 0.055, 0.246)
