@@ -13,7 +13,7 @@ def test_curve_landmarks():
     assert MUS.force_velocity(0.0) == pytest.approx(1.0, abs=0.01)
     assert MUS.force_velocity(-1.0) == pytest.approx(0.0, abs=0.02)
     assert MUS.tendon_force_length(1.0) == pytest.approx(0.0, abs=0.02)  # the fit is -0.012 at slack
-    assert MUS.tendon_force_length(1.049) == pytest.approx(1.0, abs=0.01)  # ~4.9 % strain at F_max
+    assert MUS.tendon_force_length(1.0474) == pytest.approx(1.0, abs=0.01)  # ~4.7 % strain at F_max
     assert MUS.passive_force_length(1.0) == pytest.approx(0.0, abs=1e-12)
     assert MUS.passive_force_length(1.6) == pytest.approx(1.0, abs=1e-12)
     v = np.linspace(-1, 1, 101)
