@@ -52,7 +52,7 @@ class ThelenActivation:
     tau_act: float = 0.010
     tau_deact: float = 0.040
     minimum_activation: float = 0.01
-    switch_width: float = 0.01
+    switch_width: float = 1e-4
 
     def __post_init__(self):
         _check_tau(self.tau_act, self.tau_deact, "ThelenActivation")

@@ -58,6 +58,7 @@ class Variable:
     guess: Any
     initial: tuple | None = None  # (lower, upper) at phase start
     final: tuple | None = None
+    piecewise_constant: bool = False  # controls only: one value per mesh interval
 
     @property
     def size(self):
@@ -135,8 +136,17 @@ class Phase:
         """A differential state.  ``initial``/``final``: a fixed value or a (lower, upper) pair."""
         return self._add("state", name, size, lower, upper, scale, guess, initial, final)
 
-    def control(self, name, lower=-np.inf, upper=np.inf, *, size=1, scale=1.0, guess=None):
-        return self._add("control", name, size, lower, upper, scale, guess)
+    def control(self, name, lower=-np.inf, upper=np.inf, *, size=1, scale=1.0, guess=None,
+                piecewise_constant=False):
+        """A control.  By default it has a value at every control node (same order as the states);
+        ``piecewise_constant=True`` gives one value per mesh interval (natural for bang-bang
+        controls, and exactly what a re-simulation with interval-wise constant input sees)."""
+        if piecewise_constant and not isinstance(self.scheme, Collocation):
+            raise ValueError(f"control '{name}': piecewise_constant needs a collocation scheme (radauN/legendreN), "
+                             f"not {self.scheme.name}.")
+        sym = self._add("control", name, size, lower, upper, scale, guess)
+        self.variables[-1].piecewise_constant = bool(piecewise_constant)
+        return sym
 
     def algebraic(self, name, lower=-np.inf, upper=np.inf, *, size=1, scale=1.0, guess=None):
         """A variable at the control nodes fixed by path constraints (e.g. fibre velocity)."""

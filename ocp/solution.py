@@ -39,6 +39,7 @@ class PhaseSolution:
         self.control_time = data["control_time"]
         self._values = data["values"]
         self._kinds = {v.name: v.kind for v in phase.variables}
+        self._piecewise = {v.name for v in phase.variables if v.piecewise_constant}
         self._sizes = {v.name: v.size for v in phase.variables}
         N = phase.intervals
         self._intervals = N
@@ -50,8 +51,10 @@ class PhaseSolution:
     def _sets(self, rel, include_end):
         sets = []
         for k in range(self._intervals):
-            lo, hi = k - 1e-9, k + 1 + 1e-9
-            idx = np.nonzero((rel >= lo) & (rel <= hi) if include_end else (rel > lo) & (rel <= hi))[0]
+            if include_end:  # nodes on [k, k + 1], both ends
+                idx = np.nonzero((rel >= k - 1e-9) & (rel <= k + 1 + 1e-9))[0]
+            else:  # collocation controls: nodes in (k, k + 1]; the node at k belongs to interval k - 1
+                idx = np.nonzero((rel > k + 1e-9) & (rel <= k + 1 + 1e-9))[0]
             sets.append((idx, rel[idx] - k))
         return sets
 
@@ -80,7 +83,9 @@ class PhaseSolution:
         for kk in np.unique(k):
             sel = k == kk
             idx, tau = self._node_sets[kind][kk]
-            if len(idx) == 1:
+            if name in self._piecewise:
+                out[:, sel] = vals[:, idx[:1]]
+            elif len(idx) == 1:
                 out[:, sel] = vals[:, idx]
             else:
                 out[:, sel] = _lagrange_eval(tau, vals[:, idx], rel[sel] - kk)

@@ -14,16 +14,19 @@ class IpoptSolver:
     """IPOPT settings.  ``options`` are passed as ``ipopt.<name>`` (e.g. {'mu_strategy': 'adaptive'}).
 
     The transcription and the compiled NLP solver are cached on the problem, so solving again
-    (a new guess, changed constants) costs no rebuild.
+    (a new guess, changed constants) costs no rebuild.  ``expand=True`` converts the MX graph to
+    SX: each evaluation is then faster, but building costs more (worth it for many solves of
+    one problem; for a single work-loop solve it is ~3x slower overall).
     """
 
     def __init__(self, tol=1e-8, max_iter=3000, linear_solver="mumps", hessian="exact",
-                 print_level=0, expand=True, options=None):
+                 print_level=0, expand=False, mu_strategy="adaptive", options=None):
         if hessian not in ("exact", "limited-memory"):
             raise ValueError("hessian must be 'exact' or 'limited-memory'.")
         self.tol, self.max_iter, self.linear_solver = tol, max_iter, linear_solver
         self.hessian, self.print_level, self.expand = hessian, print_level, expand
-        self.options = dict(options or {})
+        # adaptive barrier update: far fewer iterations on our stiff muscle problems than monotone
+        self.options = {"mu_strategy": mu_strategy, **dict(options or {})}
 
     def _key(self):
         return (self.tol, self.max_iter, self.linear_solver, self.hessian, self.print_level, self.expand,

@@ -152,7 +152,7 @@ class Transcription:
         self.g = ca.vertcat(*self._g) if self._g else ca.MX(0, 1)
         self.lbg = np.concatenate(self._lbg) if self._lbg else np.zeros(0)
         self.ubg = np.concatenate(self._ubg) if self._ubg else np.zeros(0)
-        self.f = self.objective_expr / ocp.objective[1]
+        self.f = ca.densify(self.objective_expr / ocp.objective[1])
         self.nlp = {"x": self.w, "f": self.f, "g": self.g, "p": self.constants_mx}
 
     def _build_phase(self, ph: Phase, t_start, P, C):
@@ -177,6 +177,10 @@ class Transcription:
                     lo[:, -1], hi[:, -1] = v.final
                 X[v.name], self.blocks[(ph.index, v.name)] = self._new_block(f"{v.name}_{ph.name}", v.size, n_s,
                                                                             lo, hi, v.scale)
+            elif v.piecewise_constant:
+                block, self.blocks[(ph.index, v.name)] = self._new_block(
+                    f"{v.name}_{ph.name}", v.size, N, v.lower, v.upper, v.scale)
+                U[v.name] = block[:, [int(k) for k in self._control_intervals(sch, N, cg)]]
             elif v.kind in ("control", "algebraic"):
                 target = U if v.kind == "control" else Z
                 target[v.name], self.blocks[(ph.index, v.name)] = self._new_block(
@@ -259,10 +263,15 @@ class Transcription:
             for i, (sym, _) in enumerate(ph.integrals):
                 integrals.append((sym, q[i]))
         interval_s = np.minimum((sg * N).astype(int), N - 1)
-        interval_c = np.minimum((cg * N - 1e-12).astype(int), N - 1) if isinstance(sch, Collocation) else \
-            np.minimum((cg * N).astype(int), N - 1)
+        interval_c = self._control_intervals(sch, N, cg)
         self.layouts.append(PhaseLayout(sg, cg, {}, None, interval_s, interval_c))
         return {"T": T, "X": X, "U": U, "Z": Z, "integrals": integrals, "F": F, "tc": tc}
+
+    @staticmethod
+    def _control_intervals(sch, N, cg):
+        if isinstance(sch, Collocation):
+            return np.minimum((cg * N - 1e-12).astype(int), N - 1)
+        return np.minimum((cg * N).astype(int), N - 1)
 
     def _sx_params(self):
         ps = self.ocp.parameters
@@ -323,9 +332,12 @@ class Transcription:
             prev_phase = previous.phases[ph.index] if previous is not None and ph.index < len(previous.phases) else None
             for v in ph.variables:
                 grid = ts if v.kind == "state" else tcn
+                if v.piecewise_constant:
+                    N = ph.intervals
+                    grid = ts[0] + (ts[-1] - ts[0]) * (np.arange(N) + 0.5) / N
                 if prev_phase is not None and v.name in prev_phase.names:
                     # resample the previous solution on this grid (relative phase time)
-                    rel = (grid - grid[0]) / max(grid[-1] - grid[0], 1e-300) if len(grid) > 1 else grid * 0
+                    rel = (grid - ts[0]) / max(ts[-1] - ts[0], 1e-300)
                     pt = prev_phase.start_time + rel * prev_phase.duration
                     vals = prev_phase.interpolate(v.name, pt)
                     vals = np.atleast_2d(vals) if v.size > 1 else np.atleast_2d(vals)
@@ -361,7 +373,12 @@ class Transcription:
         phases = []
         for ph in ocp.phases:
             ts, tcn = self.phase_times(ph.index, t0, durations)
-            values = {v.name: get((ph.index, v.name)) for v in ph.variables}
+            values = {}
+            for v in ph.variables:
+                val = get((ph.index, v.name))
+                if v.piecewise_constant:  # expand to the control nodes
+                    val = val[:, self.layouts[ph.index].interval_of_control]
+                values[v.name] = val
             phases.append(dict(state_time=ts, control_time=tcn, values=values, duration=durations[ph.index],
                                start_time=t0 + sum(durations[:ph.index])))
         return t0, durations, params, phases

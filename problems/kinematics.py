@@ -1,0 +1,67 @@
+"""Prescribed muscle-tendon kinematics for work-loop problems: l_MT(t) [m], v_MT(t) [m/s]."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from muscles import _math as m
+
+
+@dataclass(frozen=True)
+class FourierLength:
+    """Periodic l_MT(t) = a0 + sum_k a_k cos(k w t) + b_k sin(k w t), w = 2 pi / period.
+
+    Martin & Nichols represented each muscle's length with a 4th-order Fourier series; a
+    sinusoid is the first-order case.  Works on numpy arrays and CasADi symbols.
+    """
+
+    period: float  # [s]
+    a0: float  # mean length [m]
+    cos_coeffs: tuple = ()
+    sin_coeffs: tuple = ()
+
+    def __post_init__(self):
+        if not self.period > 0:
+            raise ValueError(f"period must be > 0 s, got {self.period}.")
+        if not self.a0 > 0:
+            raise ValueError(f"mean muscle-tendon length must be > 0 m, got {self.a0}.")
+
+    @property
+    def omega(self):
+        return 2 * np.pi / self.period
+
+    def length(self, t):
+        out = self.a0 + 0 * t
+        for k, c in enumerate(self.cos_coeffs, 1):
+            out = out + c * m.cos(k * self.omega * t)
+        for k, s in enumerate(self.sin_coeffs, 1):
+            out = out + s * m.sin(k * self.omega * t)
+        return out
+
+    def velocity(self, t):
+        w = self.omega
+        out = 0 * t
+        for k, c in enumerate(self.cos_coeffs, 1):
+            out = out - c * k * w * m.sin(k * w * t)
+        for k, s in enumerate(self.sin_coeffs, 1):
+            out = out + s * k * w * m.cos(k * w * t)
+        return out
+
+    def shortening_window(self, samples=3600):
+        """(start, end) times [s] of the longest interval with v_MT < 0, within one cycle."""
+        t = np.linspace(0, self.period, samples, endpoint=False)
+        short = self.velocity(t) < 0
+        if short.all() or not short.any():
+            raise ValueError("the length change has no distinct shortening phase.")
+        start = t[np.nonzero(short & ~np.roll(short, 1))[0][0]]
+        end = t[np.nonzero(~short & np.roll(short, 1))[0][0]]
+        return start, end
+
+
+def sinusoid(mean_length, relative_amplitude, frequency_hz, phase_rad=0.0) -> FourierLength:
+    """l_MT = L0 (1 + A sin(2 pi f t + phase)): the foundation demo's length change."""
+    if not frequency_hz > 0:
+        raise ValueError(f"frequency must be > 0 Hz, got {frequency_hz}.")
+    amp = relative_amplitude * mean_length
+    return FourierLength(1.0 / frequency_hz, mean_length, (amp * np.sin(phase_rad),), (amp * np.cos(phase_rad),))

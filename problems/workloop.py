@@ -1,0 +1,426 @@
+"""The work-loop problem: a muscle driven along a prescribed periodic length, stimulation chosen
+for maximal net work per cycle (Martin & Nichols 2018).
+
+Two formulations, both implicit direct collocation of the smooth Thelen model:
+- ``free``: excitation u(t) in [0, 1] at every node (an upper bound for on/off timing);
+- ``on_off``: one stimulation interval per cycle; the 'on' (u = 1) and 'off' (u = 0) intervals
+  are two phases whose durations and start time (the onset) are decision variables.
+
+States: activation a and normalised fibre length l_M/l_opt; algebraic: normalised fibre
+velocity; path constraint: force equilibrium.  Net work W = integral of F_T (-v_MT) dt [J]
+(positive when the muscle-tendon unit shortens while pulling).
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass
+
+import casadi as ca
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from muscles import _math as mm
+from muscles.thelen2003 import ThelenMuscles
+from ocp import Free, IpoptSolver, OptimalControlProblem
+from .kinematics import FourierLength
+
+
+@dataclass(frozen=True)
+class WorkLoopSettings:
+    """Settings of a work-loop solve, with the defaults of Martin & Nichols where they apply."""
+
+    tau_act: float = 0.010  # activation time constant [s]
+    tau_deact: float = 0.040  # deactivation time constant [s]
+    intervals: int = 60  # mesh intervals per cycle (split over the phases for on/off)
+    scheme: str = "radau3"
+    tol: float = 1e-8  # IPOPT tolerance
+    max_iter: int = 1000
+    activation_floor_width: float = 1e-3  # smooth max(a, a_min) width for the force
+
+    def __post_init__(self):
+        if not (self.tau_act > 0 and self.tau_deact > 0):
+            raise ValueError("tau_act and tau_deact must be > 0 s.")
+        if self.intervals < 4:
+            raise ValueError("intervals must be >= 4.")
+
+
+class WorkLoop:
+    """One Thelen muscle on a prescribed length trajectory: builds and solves both formulations."""
+
+    def __init__(self, muscle: ThelenMuscles, kinematics: FourierLength, settings: WorkLoopSettings | None = None):
+        if muscle.n != 1:
+            raise ValueError(f"WorkLoop takes one muscle, got {muscle.n}: use muscle['name'].")
+        self.settings = settings or WorkLoopSettings()
+        s = self.settings
+        self.muscle = muscle.with_values(activation_time_constant=np.array([s.tau_act]),
+                                         deactivation_time_constant=np.array([s.tau_deact]))
+        self.kin = kinematics
+        self.period = kinematics.period
+        self.solver = IpoptSolver(tol=s.tol, max_iter=s.max_iter)
+        # started at a known good point (on bounds): keep IPOPT from pushing it into the interior
+        self.warm_solver = IpoptSolver(tol=s.tol, max_iter=s.max_iter,
+                                       options={"mu_init": 1e-6, "bound_push": 1e-9, "bound_frac": 1e-9})
+        self.work_scale = float(self.muscle.max_isometric_force[0]) * float(
+            np.ptp(kinematics.length(np.linspace(0, kinematics.period, 200))))
+
+    # ------------------------------------------------------------------ model pieces
+    def _effective_activation(self, a):
+        amin = self.muscle.minimum_activation
+        return amin + mm.softplus(a - amin, self.settings.activation_floor_width)
+
+    def _declare_muscle(self, ph, excitation, guess=None):
+        mu = self.muscle
+        guess = guess or {}
+        a = ph.state("activation", 0.0, 1.0, guess=guess.get("activation", 0.2))
+        lm = ph.state("norm_fiber_length", 0.2, 2.0, guess=guess.get("norm_fiber_length", 1.0))
+        v = ph.algebraic("norm_fiber_velocity", -20.0, 20.0, guess=guess.get("norm_fiber_velocity", 0.0))
+        act = mu.activation_dynamics
+        ph.dynamics({a: act.derivative(excitation, a, smooth=True),
+                     lm: v * float(mu.max_contraction_velocity[0])})
+        lmt = self.kin.length(ph.time)
+        a_eff = self._effective_activation(a)
+        ph.path_constraint(mu.equilibrium_residual(a_eff, lm, v, lmt, smooth=True)[0])
+        force = mu.norm_tendon_force(lm, lmt)[0] * float(mu.max_isometric_force[0])
+        power = -force * self.kin.velocity(ph.time)
+        return a, lm, v, force, power
+
+    # ------------------------------------------------------------------ formulations
+    def build_free(self, guess=None, aligned_to=None):
+        """Free excitation u(t) in [0, 1] (piecewise constant per mesh interval), periodic, maximal work.
+
+        ``aligned_to=(onset, duration)`` puts the mesh on two fixed segments that start at the
+        onset and switch at onset + duration, so that an on/off pattern with those times is a
+        feasible point of this problem: seeded with it, the optimum is an upper bound of it.
+        """
+        P = self.period
+        if aligned_to is None:
+            ocp = OptimalControlProblem(f"workloop_free_{self.muscle.names[0]}")
+            segments = [("cycle", P, self.settings.intervals, (guess or {}).get("excitation", 0.5))]
+        else:
+            onset, d_on = aligned_to
+            ocp = OptimalControlProblem(f"workloop_free_aligned_{self.muscle.names[0]}", start_time=onset)
+            n_on, n_off = self._split_intervals(d_on)
+            segments = [("on", d_on, n_on, 1.0), ("off", P - d_on, n_off, 0.0)]
+        work = 0
+        phases = []
+        for name, duration, n, u_guess in segments:
+            ph = ocp.add_phase(duration, n, self.settings.scheme, name=name)
+            u = ph.control("excitation", 0.0, 1.0, guess=u_guess, piecewise_constant=True)
+            *_, power = self._declare_muscle(ph, u, guess)
+            work = work + ph.integral(power)
+            phases.append(ph)
+        ocp.periodic()
+        ocp.maximize(work, scale=self.work_scale)
+        return ocp
+
+    def _split_intervals(self, d_on):
+        n_on = max(4, int(round(self.settings.intervals * d_on / self.period)))
+        return n_on, max(4, self.settings.intervals - n_on)
+
+    def build_on_off(self, onset_guess, duration_guess, guess=None):
+        """One onset and one offset per cycle: 'on' and 'off' phases with free durations."""
+        P = self.period
+        ocp = OptimalControlProblem(f"workloop_onoff_{self.muscle.names[0]}",
+                                    start_time=Free(onset_guess - 0.5 * P, onset_guess + 0.5 * P, onset_guess))
+        n_on, n_off = self._split_intervals(duration_guess)
+        on = ocp.add_phase(Free(0.01 * P, 0.99 * P, duration_guess), n_on, self.settings.scheme, name="on")
+        *_, p_on = self._declare_muscle(on, 1.0, guess)
+        off = ocp.add_phase(Free(0.01 * P, 0.99 * P, P - duration_guess), n_off, self.settings.scheme, name="off")
+        *_, p_off = self._declare_muscle(off, 0.0, guess)
+        ocp.constraint((on.duration + off.duration - P) / P)
+        ocp.periodic()
+        work = on.integral(p_on) + off.integral(p_off)
+        ocp.maximize(work, scale=self.work_scale)
+        return ocp
+
+    # ------------------------------------------------------------------ initial guess
+    def simulate_pattern(self, onset, duration, cycles=4):
+        """Periodic steady state of the exact model for stimulation on in [onset, onset + duration):
+        functions of time for each variable, a guess that already satisfies the dynamics.
+
+        Integrated with CasADi's CVODES (compiled, fast); the independent check of optima uses
+        scipy instead (:meth:`resimulated_work`)."""
+        P = self.period
+        mu = self.muscle
+        step = self._cvodes_segment()
+        x = np.array([0.05, float(mu.optimal_fiber_length[0])])
+        t_out, a_out, lm_out = [], [], []
+        for c in range(cycles):
+            for lo, hi, u in ((0.0, duration, 1.0), (duration, P, 0.0)):
+                ta = onset + c * P + lo
+                res = step(x0=x, p=ca.vertcat(u, ta, hi - lo))
+                xs = np.array(res["xf"])
+                if c == cycles - 1:
+                    if not t_out:
+                        t_out.append([ta])
+                        a_out.append([x[0]])
+                        lm_out.append([x[1]])
+                    t_out.append(ta + (hi - lo) * self._segment_grid[1:])
+                    a_out.append(xs[0])
+                    lm_out.append(xs[1])
+                x = xs[:, -1]
+        t_last = np.concatenate(t_out) - onset - (cycles - 1) * P
+        a_last, lm_last = np.concatenate(a_out), np.concatenate(lm_out)
+        keep = np.concatenate([[True], np.diff(t_last) > 1e-12])
+        t_last, a_last, lm_last = t_last[keep], a_last[keep], lm_last[keep]
+        v_last = mu.compute(np.maximum(a_last, mu.minimum_activation), lm_last,
+                            self.kin.length(t_last + onset))["norm_fiber_velocity"]
+        lm0 = float(mu.optimal_fiber_length[0])
+
+        def interp(values):
+            return lambda t: np.interp(np.mod(np.asarray(t) - onset, P), t_last, values)
+
+        return {"activation": interp(np.maximum(a_last, 0.0)), "norm_fiber_length": interp(lm_last / lm0),
+                "norm_fiber_velocity": interp(np.clip(v_last, -20, 20)),
+                "excitation": lambda t: 1.0 * (np.mod(np.asarray(t) - onset, P) < duration)}
+
+    _segment_grid = np.linspace(0.0, 1.0, 401)
+
+    def _cvodes_segment(self):
+        """CVODES over one constant-excitation segment [t_a, t_a + H] in local time s in [0, 1]."""
+        if getattr(self, "_cvodes", None) is None:
+            mu, kin = self.muscle, self.kin
+            x = ca.SX.sym("x", 2)
+            p = ca.SX.sym("p", 3)  # excitation, segment start [s], segment length [s]
+            s = ca.SX.sym("s")
+            t = p[1] + s * p[2]
+            a_c = ca.fmax(ca.fmin(x[0], 1.0), mu.minimum_activation)
+            v = mu.compute(a_c, x[1], kin.length(t))["fiber_velocity"]
+            ode = p[2] * ca.vertcat(mu.activation_dynamics.derivative(p[0], x[0]), v)
+            self._cvodes = ca.integrator("segment", "cvodes", {"x": x, "p": p, "t": s, "ode": ode},
+                                         0.0, self._segment_grid[1:], {"abstol": 1e-10, "reltol": 1e-8})
+        return self._cvodes
+
+    def _exact_rhs(self):
+        mu = self.muscle
+        kin = self.kin
+        a_s, lm_s, u_s, t_s = ca.SX.sym("a"), ca.SX.sym("lm"), ca.SX.sym("u"), ca.SX.sym("t")
+        a_c = ca.fmax(ca.fmin(a_s, 1.0), mu.minimum_activation)
+        out = mu.compute(a_c, lm_s, kin.length(t_s))
+        dadt = mu.activation_dynamics.derivative(u_s, a_s)
+        f = ca.Function("rhs", [t_s, ca.vertcat(a_s, lm_s), u_s], [ca.vertcat(dadt, out["fiber_velocity"])])
+        jac = ca.Function("rhs_jacobian", [t_s, ca.vertcat(a_s, lm_s), u_s],
+                          [ca.jacobian(ca.vertcat(dadt, out["fiber_velocity"]), ca.vertcat(a_s, lm_s))])
+        force = ca.Function("force", [t_s, lm_s], [mu.tendon_force(lm_s, kin.length(t_s))])
+        return f, jac, force
+
+    def _integrate(self, excitation, t_span, x0, t_eval=None, rtol=1e-8, atol=1e-10):
+        if not hasattr(self, "_rhs"):
+            self._rhs = self._exact_rhs()
+        f, jac, _ = self._rhs
+        return solve_ivp(lambda t, x: np.array(f(t, x, excitation(t))).ravel(), t_span, x0, method="Radau",
+                         jac=lambda t, x: np.array(jac(t, x, excitation(t))), rtol=rtol, atol=atol,
+                         t_eval=t_eval)
+
+    # ------------------------------------------------------------------ solve
+    def solve_free(self):
+        """Free excitation on a uniform mesh, seeded by the steady state of 'on while shortening'."""
+        t_short, t_end = self.kin.shortening_window()
+        guess = self.simulate_pattern(t_short, np.mod(t_end - t_short, self.period))
+        return self._solve("free", self.build_free(guess))
+
+    def solve_on_off(self, free=None):
+        """On/off timing seeded by a free-excitation optimum (its longest u > 0.5 interval)."""
+        P = self.period
+        if free is not None and free.success:
+            tu, u = free.excitation_samples()
+            onset, duration = _longest_on_interval(tu, u, P)
+        else:
+            t_short, t_end = self.kin.shortening_window()
+            onset, duration = t_short, np.mod(t_end - t_short, P)
+        guess = self.simulate_pattern(onset, duration)
+        return self._solve("on_off", self.build_on_off(onset, duration, guess))
+
+    def solve_free_bound(self, on_off):
+        """Free excitation on the mesh aligned with an on/off optimum and seeded by it (upper bound)."""
+        sol = on_off.solution
+        ocp = self.build_free(aligned_to=(sol.start_time, sol.durations[0]))
+        return self._solve("free", ocp, guess=sol, solver=self.warm_solver)
+
+    def solve(self):
+        """The designed sequence: free (uniform mesh) -> on/off seeded by it -> free bound seeded by
+        the on/off optimum.  Returns {'free': ..., 'on_off': ...}; failed solves are marked, not dropped."""
+        first = self.solve_free()
+        on_off = self.solve_on_off(first)
+        if not on_off.success:
+            return {"free": first, "on_off": on_off}
+        bound = self.solve_free_bound(on_off)
+        best = bound if bound.success and (not first.success or bound.work >= first.work) else first
+        return {"free": best, "on_off": on_off}
+
+    def _solve(self, kind, ocp, guess=None, solver=None):
+        t0 = time.perf_counter()
+        sol = (solver or self.solver).solve(ocp, guess=guess)
+        return WorkLoopSolution(kind, self, ocp, sol, time.perf_counter() - t0)
+
+    # ------------------------------------------------------------------ independent check
+    def resimulated_work(self, excitation, x0, t0=0.0, cycles=3, switch_times=None):
+        """Net work [J] of the last of `cycles` cycles of the exact model from x0 at t0, by scipy Radau.
+
+        ``switch_times`` (relative to t0, within one cycle) splits the integration at
+        discontinuities of a bang-bang excitation."""
+        P = self.period
+        if not hasattr(self, "_rhs"):
+            self._rhs = self._exact_rhs()
+        _, _, force = self._rhs
+        x = np.asarray(x0, float)
+        edges = sorted(set([0.0, P] + list(switch_times or [])))
+        work = 0.0
+        for c in range(cycles):
+            for lo, hi in zip(edges[:-1], edges[1:]):
+                ta, tb = t0 + c * P + lo, t0 + c * P + hi
+                mid = 0.5 * (ta + tb)
+                u_const = excitation(mid) if switch_times else None
+                exc = (lambda t, u=u_const: u) if switch_times else excitation
+                tt = np.linspace(ta, tb, max(int(2000 * (hi - lo) / P), 20))
+                sol = self._integrate(exc, (ta, tb), x, t_eval=tt)
+                if not sol.success:
+                    raise RuntimeError(f"re-simulation failed: {sol.message}")
+                if c == cycles - 1:
+                    ft = np.array(force(tt[None, :], sol.y[1][None, :])).ravel()
+                    pw = -ft * self.kin.velocity(tt)
+                    work += np.trapezoid(pw, tt)
+                x = sol.y[:, -1]
+        return work
+
+
+def _longest_on_interval(t, u, period, level=0.5):
+    """(onset time, duration) of the longest circular run of u > level."""
+    on = np.asarray(u) > level
+    if on.all():
+        return float(t[0]), 0.99 * period
+    if not on.any():
+        return float(t[np.argmax(u)]), 0.1 * period
+    k = int(np.argmin(on))  # rotate so the sequence starts 'off'
+    on_r, t_r = np.roll(on, -k), np.roll(t, -k)
+    best, best_len, i = (0, 0), 0, 0
+    while i < len(on_r):
+        if on_r[i]:
+            j = i
+            while j < len(on_r) and on_r[j]:
+                j += 1
+            if j - i > best_len:
+                best, best_len = (i, j), j - i
+            i = j
+        else:
+            i += 1
+    t_on = t_r[best[0]]
+    t_off = t_r[best[1] % len(t_r)]
+    return float(t_on), float(np.mod(t_off - t_on, period))
+
+
+class WorkLoopSolution:
+    """A solved work loop with the quantities users report, in degrees of cycle and ms."""
+
+    def __init__(self, kind, problem: WorkLoop, ocp, solution, solve_time):
+        self.kind, self.problem, self.ocp, self.solution = kind, problem, ocp, solution
+        self.solve_time = solve_time
+        self.success = solution.success
+        self.status = solution.status
+
+    @property
+    def work(self):
+        return -self.solution.objective  # J (objective was -work)
+
+    @property
+    def mean_power(self):
+        return self.work / self.problem.period
+
+    def trajectory(self, samples=361):
+        """DataFrame over one cycle: time, activation, excitation, fibre length, force, power."""
+        import pandas as pd
+
+        sol, mu, kin = self.solution, self.problem.muscle, self.problem.kin
+        frames = []
+        for ps in sol.phases:
+            n = max(int(samples * ps.duration / self.problem.period), 3)
+            t = np.linspace(ps.start_time, ps.start_time + ps.duration, n)
+            a = ps.interpolate("activation", t)
+            lm = ps.interpolate("norm_fiber_length", t) * float(mu.optimal_fiber_length[0])
+            u = ps.interpolate("excitation", t) if "excitation" in ps.names else \
+                np.full(n, 1.0 if ps.name == "on" else 0.0)
+            lmt, vmt = kin.length(t), kin.velocity(t)
+            ft = mu.tendon_force(lm, lmt)
+            frames.append(pd.DataFrame({"time_s": t, "phase": ps.name, "excitation": u, "activation": a,
+                                        "fiber_length_m": lm, "mt_length_m": lmt, "mt_velocity_m_s": vmt,
+                                        "tendon_force_N": ft, "power_W": -ft * vmt}))
+        return pd.concat(frames, ignore_index=True)
+
+    def excitation_samples(self):
+        """(times, excitation) at the control nodes over the cycle."""
+        ts, us = [], []
+        for ps in self.solution.phases:
+            t, u = ps.nodes("excitation")
+            ts.append(t)
+            us.append(u[0])
+        return np.concatenate(ts), np.concatenate(us)
+
+    def timing(self):
+        """Onset/offset for on/off solutions: degrees of cycle and ms (cycle start and shortening)."""
+        if self.kind != "on_off":
+            return {}
+        P = self.problem.period
+        sol = self.solution
+        t_on = sol.start_time
+        t_off = t_on + sol.durations[0]
+        t_short, t_short_end = self.problem.kin.shortening_window()
+
+        def lead(event, reference):  # ms by which the event precedes the reference (circular)
+            d = np.mod(reference - event + P / 2, P) - P / 2
+            return 1000.0 * d
+
+        return {"onset_deg": float(np.mod(t_on, P) / P * 360.0), "offset_deg": float(np.mod(t_off, P) / P * 360.0),
+                "onset_ms": float(1000.0 * np.mod(t_on, P)), "offset_ms": float(1000.0 * np.mod(t_off, P)),
+                "stimulation_duration_ms": 1000.0 * sol.durations[0],
+                "onset_lead_before_shortening_ms": float(lead(t_on, t_short)),
+                "offset_lead_before_shortening_end_ms": float(lead(t_off, t_short_end))}
+
+    def excitation_function(self):
+        """u(t) of this solution, periodic, as the re-simulation sees it."""
+        sol, P = self.solution, self.problem.period
+        t0 = sol.start_time
+        if self.kind == "on_off":
+            d_on = sol.durations[0]
+            return lambda t: 1.0 if np.mod(t - t0, P) < d_on else 0.0
+
+        def u(t):
+            tt = t0 + np.mod(t - t0, P)
+            for ps in sol.phases:
+                if tt <= ps.start_time + ps.duration + 1e-15:
+                    return float(np.clip(ps.interpolate("excitation", tt), 0, 1).item())
+            return float(np.clip(sol.phases[-1].interpolate("excitation", tt), 0, 1).item())
+        return u
+
+    def switch_times(self):
+        """Times (relative to the cycle start of the solution) where u may jump: phase boundaries and,
+        for free excitation, every mesh point."""
+        sol = self.solution
+        out = []
+        for ps in sol.phases:
+            rel0 = ps.start_time - sol.start_time
+            if self.kind == "on_off":
+                out.append(rel0)
+            else:
+                out += list(rel0 + np.linspace(0, ps.duration, ps.phase.intervals + 1))
+        return sorted(set(float(x) for x in out if 0 < x < self.problem.period - 1e-12))
+
+    def resimulate(self, cycles=3):
+        """Net work [J] of the last of `cycles` cycles of the optimal excitation applied to the exact
+        OpenSim-form model, integrated by scipy (Radau) from the solution's initial state."""
+        wl, sol = self.problem, self.solution
+        ps0 = sol.phases[0]
+        x0 = [ps0.interpolate("activation", ps0.start_time).item(),
+              ps0.interpolate("norm_fiber_length", ps0.start_time).item() * float(wl.muscle.optimal_fiber_length[0])]
+        return wl.resimulated_work(self.excitation_function(), x0, t0=sol.start_time, cycles=cycles,
+                                   switch_times=self.switch_times())
+
+    def summary(self):
+        s = self.solution
+        out = {"formulation": self.kind, "ipopt_status": s.status, "success": s.success,
+               "iterations": s.iterations, "solve_time_s": s.wall_time,
+               "build_and_solve_time_s": self.solve_time}
+        if s.success:
+            out.update({"work_J": self.work, "mean_power_W": self.mean_power})
+            out.update(self.timing())
+        return out
