@@ -240,14 +240,15 @@ class WorkLoop:
 
     def solve(self):
         """The designed sequence: free (uniform mesh) -> on/off seeded by it -> free bound seeded by
-        the on/off optimum.  Returns {'free': ..., 'on_off': ...}; failed solves are marked, not dropped."""
+        the on/off optimum.  Returns {'free': best free solution, 'on_off': ..., 'free_uniform_mesh': the
+        first free solve}; failed solves are marked (success False), not dropped."""
         first = self.solve_free()
         on_off = self.solve_on_off(first)
         if not on_off.success:
-            return {"free": first, "on_off": on_off}
+            return {"free": first, "on_off": on_off, "free_uniform_mesh": first}
         bound = self.solve_free_bound(on_off)
         best = bound if bound.success and (not first.success or bound.work >= first.work) else first
-        return {"free": best, "on_off": on_off}
+        return {"free": best, "on_off": on_off, "free_uniform_mesh": first}
 
     def _solve(self, kind, ocp, guess=None, solver=None):
         t0 = time.perf_counter()
