@@ -304,6 +304,21 @@ class ThelenMuscles:
         strain = (mt_length - lm * self.cos_pennation(lm)) / self.tendon_slack_length - 1
         return self.tendon_force_length(strain, smooth)
 
+    def rigid_tendon_force(self, activation, mt_length, mt_velocity, smooth=False):
+        """Tendon force [N] with a rigid tendon (length l_slack): the fibre follows l_MT and v_MT.
+
+        l_M cos(phi) = l_MT - l_slack with constant width h, so l_M = sqrt((l_MT - l_slack)^2 + h^2)
+        and v_M = v_MT cos(phi).  Force = (a f_L f_V + f_PE) cos(phi) F_max.
+        """
+        along = mt_length - self.tendon_slack_length
+        lm = m.sqrt(along ** 2 + self.fiber_width ** 2)
+        cos_phi = along / lm
+        v_norm = mt_velocity * cos_phi / (self.max_contraction_velocity * self.optimal_fiber_length)
+        lnorm = lm / self.optimal_fiber_length
+        fiber = (activation * self.active_force_length(lnorm) * self.force_velocity(v_norm, activation, smooth)
+                 + self.passive_force_length(lnorm, smooth))
+        return fiber * cos_phi * self.max_isometric_force
+
     def explicit_rhs(self, excitation, activation, fiber_length, mt_length):
         """d/dt of (activation, fibre length [m]) of OpenSim's explicit model, for re-simulation."""
         dadt = self.activation_dynamics.derivative(excitation, activation)

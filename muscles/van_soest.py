@@ -160,6 +160,13 @@ class VanSoestMuscles:
         return (self.ce_force(q, lce_rel, v, smooth) + self.pee_force(ce_length, smooth)
                 - self.see_force(mtc_length - ce_length, smooth))
 
+    def rigid_tendon_force(self, q, mtc_length, mtc_velocity, smooth=False):
+        """Force [N] with a rigid SEE (length l_slack): l_CE = l_MTC - l_slack, v_CE = v_MTC."""
+        lce = mtc_length - self.tendon_slack_length
+        v = mtc_velocity / self.optimal_fiber_length
+        f = self.ce_force(q, lce / self.optimal_fiber_length, v, smooth) + self.pee_force(lce, smooth)
+        return f * self.max_isometric_force
+
     def ce_velocity_explicit(self, q, ce_length, mtc_length):
         """dl_CE/dt [m/s] of the explicit model: F_CE = F_SEE - F_PEE, then inverse F-V."""
         lce_rel = ce_length / self.optimal_fiber_length

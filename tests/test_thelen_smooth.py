@@ -78,3 +78,13 @@ def test_three_line_usage_from_the_readme():
     state = vl.compute(activation=0.5, fiber_length=0.09, mt_length=0.25)
     assert state["tendon_force"].shape == (1,) and state["tendon_force"][0] > 0
     assert np.isfinite(state["fiber_velocity"][0])
+
+
+def test_rigid_tendon_isometric_force_at_optimal_length():
+    m = gait2392(["soleus_r", "vas_lat_r"])
+    phi0 = m.pennation_angle_at_optimal
+    lmt = m.tendon_slack_length + m.optimal_fiber_length * np.cos(phi0)  # fibre at l_opt
+    f = m.rigid_tendon_force(1.0, lmt, 0.0)
+    assert np.allclose(f, m.max_isometric_force * np.cos(phi0), rtol=1e-12)
+    # shortening lowers the force, lengthening raises it
+    assert np.all(m.rigid_tendon_force(1.0, lmt, -0.1) < f) and np.all(m.rigid_tendon_force(1.0, lmt, 0.1) > f)

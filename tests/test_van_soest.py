@@ -84,3 +84,8 @@ def test_smooth_form_close_and_symbolic():
 def test_bad_parameters():
     with pytest.raises(ValueError, match="SOL.*F_max"):
         VanSoestMuscles(("SOL",), -3000.0, 0.055, 0.246)
+
+
+def test_rigid_see_isometric_force():
+    lmtc = MUS.tendon_slack_length + MUS.optimal_fiber_length
+    assert MUS.rigid_tendon_force(1.0, lmtc, 0.0)[0] == pytest.approx(5250.0, rel=1e-12)
