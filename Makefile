@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test benchmark opensim-reference clean
+.PHONY: run test benchmark opensim-reference opensim-geometry clean
 
 $(STAMP): pyproject.toml
 	test -d $(VENV) || $(PYTHON) -m venv $(VENV)
@@ -29,6 +29,9 @@ benchmark: $(STAMP)
 
 opensim-reference: .venv-opensim/.installed
 	.venv-opensim/bin/python tools/opensim_thelen_reference.py
+
+opensim-geometry: .venv-opensim/.installed
+	.venv-opensim/bin/python tools/opensim_geometry_export.py
 
 clean:
 	rm -rf $(VENV) .venv-opensim
