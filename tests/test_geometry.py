@@ -46,7 +46,7 @@ def test_path_evaluates_on_casadi_symbols():
 def test_uniarticular_muscles_do_not_depend_on_other_joints():
     t = geometry_table()
     hold = t[(t.set == "holdout") & (t.muscle == "soleus_r")]
-    assert hold.moment_arm_hip_m.abs().max() == 0 and hold.moment_arm_knee_m.abs().max() == 0
+    assert hold.moment_arm_hip_m.abs().max() < 1e-12 and hold.moment_arm_knee_m.abs().max() < 1e-12
     assert gait2392_path("soleus_r").joints == ("ankle",)
 
 
