@@ -21,7 +21,8 @@ from pathlib import Path
 import numpy as np
 import opensim as osim
 
-# what cycling uses, with a margin (knee flexion beyond 120 deg never occurs on a bike)
+# what cycling uses, with a margin; knee flexion beyond 120 deg would cross the conditional path
+# points that make the vasti lengths jump by ~2 mm at -110 deg and more below
 RANGES_DEG = {"hip": (-5.0, 120.0), "knee": (-120.0, 0.0), "ankle": (-40.0, 30.0)}
 COORD = {"hip": "hip_flexion_r", "knee": "knee_angle_r", "ankle": "ankle_angle_r"}
 GRID_1D, GRID_2D, HOLDOUT = 61, 25, 150
