@@ -14,32 +14,35 @@ class IpoptSolver:
     """IPOPT settings.  ``options`` are passed as ``ipopt.<name>`` (e.g. {'mu_strategy': 'adaptive'}).
 
     The transcription and the compiled NLP solver are cached on the problem, so solving again
-    (a new guess, changed constants) costs no rebuild.  ``expand=True`` converts the MX graph to
-    SX: each evaluation is then faster, but building costs more (worth it for many solves of
-    one problem; for a single work-loop solve it is ~3x slower overall).
+    (a new guess, changed constants) costs no rebuild.  ``symbolic='MX'`` (default) keeps mapped
+    function calls: cheap to build, slower to evaluate (optionally ``expand``-ed to SX by nlpsol);
+    ``'SX'`` builds one SX graph: fast to evaluate, costlier to build when free phase times
+    couple all nodes (work loop, 60 intervals: on/off build 1.8 s SX vs 0.07 s MX; fixed-time
+    free-excitation solve 0.26 s SX vs 0.45 s MX in all).
     """
 
     def __init__(self, tol=1e-8, max_iter=3000, linear_solver="mumps", hessian="exact",
-                 print_level=0, expand=False, mu_strategy="adaptive", options=None):
+                 print_level=0, expand=False, mu_strategy="adaptive", symbolic="MX", options=None):
         if hessian not in ("exact", "limited-memory"):
             raise ValueError("hessian must be 'exact' or 'limited-memory'.")
         self.tol, self.max_iter, self.linear_solver = tol, max_iter, linear_solver
         self.hessian, self.print_level, self.expand = hessian, print_level, expand
+        self.symbolic = symbolic
         # adaptive barrier update: far fewer iterations on our stiff muscle problems than monotone
         self.options = {"mu_strategy": mu_strategy, **dict(options or {})}
 
     def _key(self):
-        return (self.tol, self.max_iter, self.linear_solver, self.hessian, self.print_level, self.expand,
+        return (self.tol, self.max_iter, self.linear_solver, self.hessian, self.print_level, self.expand, self.symbolic,
                 tuple(sorted(self.options.items())))
 
     def build(self, problem):
         cache = getattr(problem, "_nlp_cache", None)
         if cache is None or cache[0] is not problem._transcription or cache[1] != self._key():
             t = time.perf_counter()
-            if problem._transcription is None:
-                problem._transcription = Transcription(problem)
+            if problem._transcription is None or problem._transcription.X is not getattr(ca, self.symbolic):
+                problem._transcription = Transcription(problem, self.symbolic)
             tr = problem._transcription
-            opts = {"expand": self.expand, "print_time": False, "error_on_fail": False,
+            opts = {"expand": self.expand and self.symbolic == "MX", "print_time": False, "error_on_fail": False,
                     "ipopt": {"tol": self.tol, "max_iter": self.max_iter, "linear_solver": self.linear_solver,
                               "hessian_approximation": self.hessian, "print_level": self.print_level,
                               "sb": "yes", **self.options}}

@@ -33,7 +33,14 @@ def _grid(scheme, N, taus, at_end):
 
 
 class Transcription:
-    def __init__(self, ocp: OptimalControlProblem):
+    """``symbolic="SX"`` builds the NLP as one SX graph (mapped functions are inlined):
+    cheap to build at these sizes and fast to evaluate.  ``'MX'`` keeps the mapped calls, which
+    builds faster, notably when free times couple every node (the default)."""
+
+    def __init__(self, ocp: OptimalControlProblem, symbolic="MX"):
+        if symbolic not in ("SX", "MX"):
+            raise ValueError("symbolic must be 'SX' or 'MX'.")
+        self.X = ca.SX if symbolic == "SX" else ca.MX
         if not ocp.phases:
             raise ValueError("the problem has no phase: add one with ocp.add_phase().")
         if ocp.objective is None:
@@ -49,7 +56,7 @@ class Transcription:
 
     # ------------------------------------------------------------------ variables
     def _new_block(self, name, rows, cols, lower, upper, scale):
-        sym = ca.MX.sym(name, rows, cols)
+        sym = self.X.sym(name, rows, cols)
         self._w.append(ca.vec(sym))
         lo = np.repeat(np.asarray(lower, float).reshape(rows, 1), cols, axis=1) if np.ndim(lower) <= 1 else lower
         hi = np.repeat(np.asarray(upper, float).reshape(rows, 1), cols, axis=1) if np.ndim(upper) <= 1 else upper
@@ -80,14 +87,14 @@ class Transcription:
             s = ocp.start_time_spec
             t0, self.blocks["t0"] = self._new_block("t0", 1, 1, s.lower, s.upper, 1.0)
         else:
-            t0 = ca.MX(float(ocp.start_time_spec))
-        self.constants_mx = ca.MX.sym("constants", sum(c.size for c in ocp.constants))
+            t0 = self.X(float(ocp.start_time_spec))
+        self.constants_mx = self.X.sym("constants", sum(c.size for c in ocp.constants))
         self.param_values = []
         P_parts = []
         for p in ocp.parameters:
             val, self.blocks[("param", p.name)] = self._new_block(p.name, p.size, 1, p.lower, p.upper, p.scale)
             P_parts.append(val)
-        P = ca.vertcat(*P_parts) if P_parts else ca.MX(0, 1)
+        P = ca.vertcat(*P_parts) if P_parts else self.X(0, 1)
         C = self.constants_mx
 
         placeholder_syms, placeholder_vals = [], []
@@ -149,7 +156,7 @@ class Transcription:
         self.w = ca.vertcat(*self._w)
         self.lbw = np.concatenate(self._lbw)
         self.ubw = np.concatenate(self._ubw)
-        self.g = ca.vertcat(*self._g) if self._g else ca.MX(0, 1)
+        self.g = ca.vertcat(*self._g) if self._g else self.X(0, 1)
         self.lbg = np.concatenate(self._lbg) if self._lbg else np.zeros(0)
         self.ubg = np.concatenate(self._ubg) if self._ubg else np.zeros(0)
         self.f = ca.densify(self.objective_expr / ocp.objective[1])
@@ -165,7 +172,7 @@ class Transcription:
             T, self.blocks[("T", ph.index)] = self._new_block(f"T_{ph.name}", 1, 1, d.lower, d.upper,
                                                               max(abs(d.initial_guess), 1e-3))
         else:
-            T = ca.MX(ph.duration_spec)
+            T = self.X(ph.duration_spec)
         X, U, Z = {}, {}, {}
         for v in ph.variables:
             if v.kind == "state":
@@ -186,9 +193,9 @@ class Transcription:
                 target[v.name], self.blocks[(ph.index, v.name)] = self._new_block(
                     f"{v.name}_{ph.name}", v.size, n_c, v.lower, v.upper, v.scale)
         states, controls, algs = ph.of_kind("state"), ph.of_kind("control"), ph.of_kind("algebraic")
-        Xm = ca.vertcat(*[X[v.name] for v in states]) if states else ca.MX(0, n_s)
-        Um = ca.vertcat(*[U[v.name] for v in controls]) if controls else ca.MX(0, n_c)
-        Zm = ca.vertcat(*[Z[v.name] for v in algs]) if algs else ca.MX(0, n_c)
+        Xm = ca.vertcat(*[X[v.name] for v in states]) if states else self.X(0, n_s)
+        Um = ca.vertcat(*[U[v.name] for v in controls]) if controls else self.X(0, n_c)
+        Zm = ca.vertcat(*[Z[v.name] for v in algs]) if algs else self.X(0, n_c)
         xscale = np.concatenate([v.scale for v in states]) if states else np.zeros(0)
 
         path = ca.vertcat(*[p[0] for p in ph.path_constraints]) if ph.path_constraints else ca.SX(0, 1)
@@ -230,10 +237,12 @@ class Transcription:
                         acc = acc + D[r] * Xm[:, [k * stride + r for k in range(N)]]
                     self._constrain(scaled(Xm[:, [(k + 1) * stride for k in range(N)]] - acc), 0.0, 0.0)
             elif isinstance(sch, Trapezoidal):
-                self._constrain(scaled(Xm[:, 1:] - Xm[:, :-1] - h / 2 * (xdot[:, 1:] + xdot[:, :-1])), 0.0, 0.0)
+                i0, i1 = list(range(N)), list(range(1, N + 1))
+                self._constrain(scaled(Xm[:, i1] - Xm[:, i0] - h / 2 * (xdot[:, i1] + xdot[:, i0])), 0.0, 0.0)
             elif isinstance(sch, HermiteSimpson):
-                a, mid, b = Xm[:, 0:-1:2], Xm[:, 1::2], Xm[:, 2::2]
-                fa, fm, fb = xdot[:, 0:-1:2], xdot[:, 1::2], xdot[:, 2::2]
+                ia, im, ib = list(range(0, 2 * N, 2)), list(range(1, 2 * N, 2)), list(range(2, 2 * N + 1, 2))
+                a, mid, b = Xm[:, ia], Xm[:, im], Xm[:, ib]
+                fa, fm, fb = xdot[:, ia], xdot[:, im], xdot[:, ib]
                 self._constrain(scaled(mid - (a + b) / 2 - h / 8 * (fa - fb)), 0.0, 0.0)
                 self._constrain(scaled(b - a - h / 6 * (fa + 4 * fm + fb)), 0.0, 0.0)
         # path constraints at control nodes

@@ -27,25 +27,49 @@ class FourierLength:
         if not self.a0 > 0:
             raise ValueError(f"mean muscle-tendon length must be > 0 m, got {self.a0}.")
 
+    @classmethod
+    def fit(cls, period, time, length, harmonics=24):
+        """Least-squares Fourier series of sampled l_MT(t) over one period."""
+        w = 2 * np.pi / period
+        cols = [np.ones_like(time)]
+        for k in range(1, harmonics + 1):
+            cols += [np.cos(k * w * time), np.sin(k * w * time)]
+        c, *_ = np.linalg.lstsq(np.array(cols).T, length, rcond=None)
+        return cls(period, float(c[0]), tuple(c[1::2]), tuple(c[2::2]))
+
     @property
     def omega(self):
         return 2 * np.pi / self.period
 
+    def _harmonics(self, t):
+        """cos(k w t), sin(k w t) for k = 1..K by the angle-addition recurrence: two trigonometric
+        evaluations instead of 2K (the NLP evaluates these at every node and in its derivatives)."""
+        n = max(len(self.cos_coeffs), len(self.sin_coeffs))
+        c1, s1 = m.cos(self.omega * t), m.sin(self.omega * t)
+        cs, ss = [c1], [s1]
+        for _ in range(1, n):
+            c, s_ = cs[-1], ss[-1]
+            cs.append(c * c1 - s_ * s1)
+            ss.append(s_ * c1 + c * s1)
+        return cs, ss
+
     def length(self, t):
+        cs, ss = self._harmonics(t)
         out = self.a0 + 0 * t
-        for k, c in enumerate(self.cos_coeffs, 1):
-            out = out + c * m.cos(k * self.omega * t)
-        for k, s in enumerate(self.sin_coeffs, 1):
-            out = out + s * m.sin(k * self.omega * t)
+        for c, ck in zip(self.cos_coeffs, cs):
+            out = out + c * ck
+        for s_, sk in zip(self.sin_coeffs, ss):
+            out = out + s_ * sk
         return out
 
     def velocity(self, t):
+        cs, ss = self._harmonics(t)
         w = self.omega
         out = 0 * t
-        for k, c in enumerate(self.cos_coeffs, 1):
-            out = out - c * k * w * m.sin(k * w * t)
-        for k, s in enumerate(self.sin_coeffs, 1):
-            out = out + s * k * w * m.cos(k * w * t)
+        for k, (c, sk) in enumerate(zip(self.cos_coeffs, ss), 1):
+            out = out - c * k * w * sk
+        for k, (s_, ck) in enumerate(zip(self.sin_coeffs, cs), 1):
+            out = out + s_ * k * w * ck
         return out
 
     def shortening_window(self, samples=3600):

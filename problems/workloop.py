@@ -33,6 +33,7 @@ class WorkLoopSettings:
     tau_act: float = 0.010  # activation time constant [s]
     tau_deact: float = 0.040  # deactivation time constant [s]
     intervals: int = 60  # mesh intervals per cycle (split over the phases for on/off)
+    seed_intervals: int = 30  # mesh of the first, uniform free-excitation solve that seeds on/off
     scheme: str = "radau3"
     tol: float = 1e-8  # IPOPT tolerance
     max_iter: int = 1000
@@ -58,8 +59,15 @@ class WorkLoop:
         self.kin = kinematics
         self.period = kinematics.period
         self.solver = IpoptSolver(tol=s.tol, max_iter=s.max_iter)
-        # started at a known good point (on bounds): keep IPOPT from pushing it into the interior
-        self.warm_solver = IpoptSolver(tol=s.tol, max_iter=s.max_iter,
+        # for solves started from a consistent, good guess: a small, capped barrier parameter keeps
+        # IPOPT near it (with the defaults the adaptive update raised mu to ~5e3 in the first
+        # iterations and wandered to poor local optima for 3 of 6 muscles tested)
+        seeded = {"mu_init": 1e-4, "mu_max": 1e-2, "bound_push": 1e-6, "bound_frac": 1e-6}
+        self.seeded_solver = IpoptSolver(tol=s.tol, max_iter=s.max_iter, options=seeded)
+        # the fixed-time seed problem evaluates much faster as one SX graph (see IpoptSolver)
+        self.seed_solver = IpoptSolver(tol=s.tol, max_iter=s.max_iter, symbolic="SX", options=seeded)
+        # the bound starts at the on/off optimum, whose excitation sits on its bounds: keep it there
+        self.warm_solver = IpoptSolver(tol=1e-3 * s.tol, max_iter=s.max_iter,
                                        options={"mu_init": 1e-6, "bound_push": 1e-9, "bound_frac": 1e-9})
         self.work_scale = float(self.muscle.max_isometric_force[0]) * float(
             np.ptp(kinematics.length(np.linspace(0, kinematics.period, 200))))
@@ -73,7 +81,9 @@ class WorkLoop:
         mu = self.muscle
         guess = guess or {}
         a = ph.state("activation", 0.0, 1.0, guess=guess.get("activation", 0.2))
-        lm = ph.state("norm_fiber_length", 0.2, 2.0, guess=guess.get("norm_fiber_length", 1.0))
+        # keep the fibre longer than its width h = l_opt sin(phi_0): cos(phi) is undefined below
+        lm_min = max(0.2, 1.05 * float(np.sin(mu.pennation_angle_at_optimal[0])))
+        lm = ph.state("norm_fiber_length", lm_min, 2.0, guess=guess.get("norm_fiber_length", 1.0))
         v = ph.algebraic("norm_fiber_velocity", -20.0, 20.0, guess=guess.get("norm_fiber_velocity", 0.0))
         act = mu.activation_dynamics
         ph.dynamics({a: act.derivative(excitation, a, smooth=True),
@@ -86,21 +96,20 @@ class WorkLoop:
         return a, lm, v, force, power
 
     # ------------------------------------------------------------------ formulations
-    def build_free(self, guess=None, aligned_to=None):
+    def build_free(self, guess=None, aligned_to=None, intervals=None):
         """Free excitation u(t) in [0, 1] (piecewise constant per mesh interval), periodic, maximal work.
 
-        ``aligned_to=(onset, duration)`` puts the mesh on two fixed segments that start at the
-        onset and switch at onset + duration, so that an on/off pattern with those times is a
-        feasible point of this problem: seeded with it, the optimum is an upper bound of it.
+        ``aligned_to=(onset, duration, n_on, n_off)`` puts the on/off solution's mesh on two fixed
+        segments that start at the onset and switch at onset + duration, so that the on/off optimum
+        is a feasible point of this problem: seeded with it, the optimum is an upper bound of it.
         """
         P = self.period
         if aligned_to is None:
             ocp = OptimalControlProblem(f"workloop_free_{self.muscle.names[0]}")
-            segments = [("cycle", P, self.settings.intervals, (guess or {}).get("excitation", 0.5))]
+            segments = [("cycle", P, intervals or self.settings.intervals, (guess or {}).get("excitation", 0.5))]
         else:
-            onset, d_on = aligned_to
+            onset, d_on, n_on, n_off = aligned_to
             ocp = OptimalControlProblem(f"workloop_free_aligned_{self.muscle.names[0]}", start_time=onset)
-            n_on, n_off = self._split_intervals(d_on)
             segments = [("on", d_on, n_on, 1.0), ("off", P - d_on, n_off, 0.0)]
         work = 0
         phases = []
@@ -214,11 +223,12 @@ class WorkLoop:
                          t_eval=t_eval)
 
     # ------------------------------------------------------------------ solve
-    def solve_free(self):
+    def solve_free(self, intervals=None):
         """Free excitation on a uniform mesh, seeded by the steady state of 'on while shortening'."""
         t_short, t_end = self.kin.shortening_window()
         guess = self.simulate_pattern(t_short, np.mod(t_end - t_short, self.period))
-        return self._solve("free", self.build_free(guess))
+        ocp = self.build_free(guess, intervals=intervals)
+        return self._solve("free", ocp, solver=self.seed_solver)
 
     def solve_on_off(self, free=None):
         """On/off timing seeded by a free-excitation optimum (its longest u > 0.5 interval)."""
@@ -230,24 +240,33 @@ class WorkLoop:
             t_short, t_end = self.kin.shortening_window()
             onset, duration = t_short, np.mod(t_end - t_short, P)
         guess = self.simulate_pattern(onset, duration)
-        return self._solve("on_off", self.build_on_off(onset, duration, guess))
+        return self._solve("on_off", self.build_on_off(onset, duration, guess), solver=self.seeded_solver)
 
     def solve_free_bound(self, on_off):
         """Free excitation on the mesh aligned with an on/off optimum and seeded by it (upper bound)."""
         sol = on_off.solution
-        ocp = self.build_free(aligned_to=(sol.start_time, sol.durations[0]))
+        on, off = sol.problem.phases
+        ocp = self.build_free(aligned_to=(sol.start_time, sol.durations[0], on.intervals, off.intervals))
         return self._solve("free", ocp, guess=sol, solver=self.warm_solver)
 
     def solve(self):
-        """The designed sequence: free (uniform mesh) -> on/off seeded by it -> free bound seeded by
-        the on/off optimum.  Returns {'free': best free solution, 'on_off': ..., 'free_uniform_mesh': the
-        first free solve}; failed solves are marked (success False), not dropped."""
-        first = self.solve_free()
+        """The designed sequence: free excitation on a coarse uniform mesh -> on/off seeded by it ->
+        free bound on the on/off mesh seeded by the on/off optimum.  If the on/off optimum falls
+        below 90 % of the coarse free work (a poor local optimum), on/off is solved again from the
+        'stimulate while shortening' pattern and the better one is kept.
+
+        Returns {'free': the bound, 'on_off': ..., 'free_uniform_mesh': the seed solve}; failed solves are
+        marked (success False), never dropped."""
+        first = self.solve_free(intervals=self.settings.seed_intervals)
         on_off = self.solve_on_off(first)
+        if first.success and (not on_off.success or on_off.work < 0.9 * first.work):
+            retry = self.solve_on_off(None)
+            if retry.success and (not on_off.success or retry.work > on_off.work):
+                on_off = retry
         if not on_off.success:
             return {"free": first, "on_off": on_off, "free_uniform_mesh": first}
         bound = self.solve_free_bound(on_off)
-        best = bound if bound.success and (not first.success or bound.work >= first.work) else first
+        best = bound if bound.success or not first.success else first
         return {"free": best, "on_off": on_off, "free_uniform_mesh": first}
 
     def _solve(self, kind, ocp, guess=None, solver=None):
@@ -287,28 +306,28 @@ class WorkLoop:
 
 
 def _longest_on_interval(t, u, period, level=0.5):
-    """(onset time, duration) of the longest circular run of u > level."""
-    on = np.asarray(u) > level
-    if on.all():
-        return float(t[0]), 0.99 * period
-    if not on.any():
+    """(onset time, duration) of the single stimulation interval that best matches u(t): the circular
+    interval maximising the integral of (u - level), robust to short dips inside a burst."""
+    t = np.asarray(t, float)
+    u = np.asarray(u, float)
+    order = np.argsort(np.mod(t - t[0], period))
+    t, u = t[order], u[order]
+    dt = np.diff(np.append(t, t[0] + period))
+    w = (u - level) * dt
+    if np.all(w <= 0):
         return float(t[np.argmax(u)]), 0.1 * period
-    k = int(np.argmin(on))  # rotate so the sequence starts 'off'
-    on_r, t_r = np.roll(on, -k), np.roll(t, -k)
-    best, best_len, i = (0, 0), 0, 0
-    while i < len(on_r):
-        if on_r[i]:
-            j = i
-            while j < len(on_r) and on_r[j]:
-                j += 1
-            if j - i > best_len:
-                best, best_len = (i, j), j - i
-            i = j
-        else:
-            i += 1
-    t_on = t_r[best[0]]
-    t_off = t_r[best[1] % len(t_r)]
-    return float(t_on), float(np.mod(t_off - t_on, period))
+    best, best_sum = (0, 0), -np.inf
+    n = len(w)
+    ww = np.concatenate([w, w])  # circular: intervals of at most n samples starting anywhere
+    for i in range(n):
+        acc = np.cumsum(ww[i:i + n])
+        j = int(np.argmax(acc))
+        if acc[j] > best_sum:
+            best_sum, best = acc[j], (i, j)
+    i, j = best
+    onset = t[i]
+    duration = float(np.sum(np.append(dt, dt)[i:i + j + 1]))
+    return float(onset), float(min(max(duration, 0.02 * period), 0.98 * period))
 
 
 class WorkLoopSolution:

@@ -22,9 +22,10 @@ def bang_bang(scheme="radau3"):
     return ocp
 
 
-@pytest.mark.parametrize("scheme", ["radau3", "legendre2", "trapezoidal", "hermite-simpson"])
-def test_bang_bang_switching_time_is_a_phase_boundary(scheme):
-    sol = IpoptSolver().solve(bang_bang(scheme))
+@pytest.mark.parametrize("scheme,symbolic", [("radau3", "MX"), ("legendre2", "MX"), ("trapezoidal", "MX"),
+                                             ("hermite-simpson", "MX"), ("radau3", "SX"), ("hermite-simpson", "SX")])
+def test_bang_bang_switching_time_is_a_phase_boundary(scheme, symbolic):
+    sol = IpoptSolver(symbolic=symbolic).solve(bang_bang(scheme))
     assert sol.success
     assert sol.durations[0] == pytest.approx(1.0, abs=1e-6)
     assert sol.objective == pytest.approx(2.0, abs=1e-6)
