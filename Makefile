@@ -13,6 +13,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 run: $(STAMP)
+	$(BIN)/cyclingocp workloop --out results/martin_nichols
 	$(BIN)/cyclingocp demo --out results/demo
 
 test: $(STAMP)
@@ -20,6 +21,7 @@ test: $(STAMP)
 
 benchmark: $(STAMP)
 	$(BIN)/python benchmarks/workloop_single.py
+	$(BIN)/python benchmarks/workloop_study.py
 
 # OpenSim lives in its own environment: it cannot share a process with PyPI casadi.
 .venv-opensim/.installed: tools/requirements-opensim.txt

@@ -19,6 +19,24 @@ def main(argv=None):
     d.add_argument("--tau-act", type=float, default=10.0, help="activation time constant [ms] (default 10)")
     d.add_argument("--tau-deact", type=float, default=40.0, help="deactivation time constant [ms] (default 40)")
     d.add_argument("--intervals", type=int, default=60, help="mesh intervals per cycle (default 60)")
+    w = sub.add_parser("workloop", help="Martin & Nichols 2018: every gait2392 muscle on its pedalling length "
+                                        "change, optimal onset/offset and free excitation, joint and leg power")
+    w.add_argument("--out", default="results/martin_nichols", help="output folder (default: results/martin_nichols)")
+    w.add_argument("--cadence", type=float, default=120.0, help="cadence [rpm] (default 120)")
+    w.add_argument("--tau-act", type=float, default=10.0, help="activation time constant [ms] (default 10)")
+    w.add_argument("--tau-deact", type=float, default=40.0, help="deactivation time constant [ms] (default 40)")
+    w.add_argument("--muscles", default=None,
+                   help="comma-separated Table 1 labels or gait2392 names (default: all 38), e.g. VL,BFLH,rect_fem_r")
+    w.add_argument("--kinematics", default=None,
+                   help="joint angles over one cycle: CSV (crank_angle_deg or time, hip, knee, ankle in deg) "
+                        "or OpenSim .mot/.sto (default: the calibrated bike)")
+    w.add_argument("--intervals", type=int, default=30, help="mesh intervals per cycle (default 30)")
+    w.add_argument("--workers", type=int, default=2, help="parallel processes (default 2)")
+    e = sub.add_parser("emg", help="compare optimal onsets/offsets with EMG timing from a CSV")
+    e.add_argument("emg_csv", help="CSV with columns muscle, onset_deg, offset_deg [, source, cadence]")
+    e.add_argument("--study", default="results/martin_nichols/muscles.csv",
+                   help="muscles.csv of a work-loop study (default: results/martin_nichols/muscles.csv)")
+    e.add_argument("--out", default="results/martin_nichols", help="output folder")
     args = p.parse_args(argv)
     if args.command is None:
         p.print_help()
@@ -33,6 +51,30 @@ def main(argv=None):
         summary = run_demo(args.out, args.muscle, args.frequency, args.amplitude, args.tau_act / 1000.0,
                            args.tau_deact / 1000.0, args.intervals)
         return 0 if all(summary["formulations"][k]["success"] for k in ("free", "on_off")) else 1
+    if args.command == "workloop":
+        from .workloop_study import WorkLoopStudySettings, run_study
+
+        if args.cadence <= 0:
+            p.error("--cadence must be > 0 rpm")
+        if args.tau_act <= 0 or args.tau_deact <= 0:
+            p.error("--tau-act and --tau-deact must be > 0 ms")
+        settings = WorkLoopStudySettings(
+            cadence_rpm=args.cadence, tau_act=args.tau_act / 1000.0, tau_deact=args.tau_deact / 1000.0,
+            muscles=tuple(m for m in args.muscles.split(",") if m) if args.muscles else None,
+            kinematics_file=args.kinematics, intervals=args.intervals, workers=args.workers)
+        try:
+            summary = run_study(settings, args.out)
+        except ValueError as exc:  # bad input: say what and how to fix it
+            p.error(str(exc))
+        return 0 if not summary["muscles_failed"] else 1
+    if args.command == "emg":
+        from .emg import compare_emg
+
+        try:
+            compare_emg(args.emg_csv, args.study, args.out)
+        except (ValueError, FileNotFoundError) as exc:
+            p.error(str(exc))
+        return 0
     return 0
 
 

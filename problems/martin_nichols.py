@@ -43,13 +43,17 @@ def _extremum(theta_deg, y, kind):
     return float((theta_deg[i] + shift * step) % 360.0)
 
 
-def kinematics_check(bike: Bike | None = None, leg: LegGeometry | None = None, samples=1440) -> pd.DataFrame:
-    """Model vs paper: joint extension phases and each muscle's shortening window and length range."""
-    bike = bike or Bike()
-    leg = leg or LegGeometry.gait2392()
+def kinematics_check(bike: Bike | None = None, leg: LegGeometry | None = None, samples=1440,
+                     trajectory=None) -> pd.DataFrame:
+    """Model vs paper: joint extension phases and each muscle's shortening window and length range.
+
+    Uses the bike's leg closure, or a JointTrajectory (t = 0 at top dead centre) if given."""
     theta = np.linspace(0, 360, samples, endpoint=False)
-    qh, qk, qa = close_leg(bike, leg, np.radians(theta))
-    q = {"hip": qh, "knee": qk, "ankle": qa}
+    if trajectory is not None:
+        q = trajectory.angles(theta / 360.0 * trajectory.period)
+    else:
+        qh, qk, qa = close_leg(bike or Bike(), leg or LegGeometry.gait2392(), np.radians(theta))
+        q = {"hip": qh, "knee": qk, "ankle": qa}
     rows = []
     for joint, (start, end) in EXTENSION_PHASES.items():
         # extension: hip flexion angle decreases, knee angle increases, ankle (dorsiflexion +) decreases

@@ -59,16 +59,18 @@ class WorkLoop:
         self.kin = kinematics
         self.period = kinematics.period
         self.solver = IpoptSolver(tol=s.tol, max_iter=s.max_iter)
-        # for solves started from a consistent, good guess: a small, capped barrier parameter keeps
-        # IPOPT near it (with the defaults the adaptive update raised mu to ~5e3 in the first
-        # iterations and wandered to poor local optima for 3 of 6 muscles tested)
-        seeded = {"mu_init": 1e-4, "mu_max": 1e-2, "bound_push": 1e-6, "bound_frac": 1e-6}
+        # for solves started from a consistent, good guess: a small, capped barrier parameter and no
+        # push away from the bounds keep IPOPT near it (with the defaults the adaptive update raised
+        # mu to ~5e3 in the first iterations and wandered to poor local optima for 3 of 6 muscles;
+        # with mu_init 1e-4 and bound_push 1e-6 FH still collapsed its on-phase at 120 intervals)
+        seeded = {"mu_init": 1e-6, "mu_max": 1e-2, "bound_push": 1e-9, "bound_frac": 1e-9}
         self.seeded_solver = IpoptSolver(tol=s.tol, max_iter=s.max_iter, options=seeded)
         # the fixed-time seed problem evaluates much faster as one SX graph (see IpoptSolver)
         self.seed_solver = IpoptSolver(tol=s.tol, max_iter=s.max_iter, symbolic="SX", options=seeded)
         # the bound starts at the on/off optimum, whose excitation sits on its bounds: keep it there
-        self.warm_solver = IpoptSolver(tol=1e-3 * s.tol, max_iter=s.max_iter,
-                                       options={"mu_init": 1e-6, "bound_push": 1e-9, "bound_frac": 1e-9})
+        # (monotone, tiny mu: the adaptive update drifted below the seed for RF and Sar at 120 intervals)
+        self.warm_solver = IpoptSolver(tol=1e-3 * s.tol, max_iter=s.max_iter, mu_strategy="monotone",
+                                       options={"mu_init": 1e-9, "bound_push": 1e-12, "bound_frac": 1e-12})
         self.work_scale = float(self.muscle.max_isometric_force[0]) * float(
             np.ptp(kinematics.length(np.linspace(0, kinematics.period, 200))))
 
@@ -123,16 +125,17 @@ class WorkLoop:
         ocp.maximize(work, scale=self.work_scale)
         return ocp
 
-    def _split_intervals(self, d_on):
-        n_on = max(4, int(round(self.settings.intervals * d_on / self.period)))
-        return n_on, max(4, self.settings.intervals - n_on)
+    def _split_intervals(self, d_on, intervals=None):
+        n = intervals or self.settings.intervals
+        n_on = max(4, int(round(n * d_on / self.period)))
+        return n_on, max(4, n - n_on)
 
-    def build_on_off(self, onset_guess, duration_guess, guess=None):
+    def build_on_off(self, onset_guess, duration_guess, guess=None, intervals=None):
         """One onset and one offset per cycle: 'on' and 'off' phases with free durations."""
         P = self.period
         ocp = OptimalControlProblem(f"workloop_onoff_{self.muscle.names[0]}",
                                     start_time=Free(onset_guess - 0.5 * P, onset_guess + 0.5 * P, onset_guess))
-        n_on, n_off = self._split_intervals(duration_guess)
+        n_on, n_off = self._split_intervals(duration_guess, intervals)
         on = ocp.add_phase(Free(0.01 * P, 0.99 * P, duration_guess), n_on, self.settings.scheme, name="on")
         *_, p_on = self._declare_muscle(on, 1.0, guess)
         off = ocp.add_phase(Free(0.01 * P, 0.99 * P, P - duration_guess), n_off, self.settings.scheme, name="off")
@@ -230,9 +233,14 @@ class WorkLoop:
         ocp = self.build_free(guess, intervals=intervals)
         return self._solve("free", ocp, solver=self.seed_solver)
 
-    def solve_on_off(self, free=None):
-        """On/off timing seeded by a free-excitation optimum (its longest u > 0.5 interval)."""
+    def solve_on_off(self, free=None, intervals=None, previous=None):
+        """On/off timing seeded by a free-excitation optimum (its best single on-interval), or by a
+        previous on/off solution (``previous``: e.g. on a coarser mesh) resampled onto this mesh."""
         P = self.period
+        if previous is not None:
+            sol = previous.solution
+            ocp = self.build_on_off(sol.start_time, sol.durations[0], intervals=intervals)
+            return self._solve("on_off", ocp, guess=sol, solver=self.seeded_solver)
         if free is not None and free.success:
             tu, u = free.excitation_samples()
             onset, duration = _longest_on_interval(tu, u, P)
@@ -240,7 +248,8 @@ class WorkLoop:
             t_short, t_end = self.kin.shortening_window()
             onset, duration = t_short, np.mod(t_end - t_short, P)
         guess = self.simulate_pattern(onset, duration)
-        return self._solve("on_off", self.build_on_off(onset, duration, guess), solver=self.seeded_solver)
+        ocp = self.build_on_off(onset, duration, guess, intervals=intervals)
+        return self._solve("on_off", ocp, solver=self.seeded_solver)
 
     def solve_free_bound(self, on_off):
         """Free excitation on the mesh aligned with an on/off optimum and seeded by it (upper bound)."""
@@ -251,18 +260,34 @@ class WorkLoop:
 
     def solve(self):
         """The designed sequence: free excitation on a coarse uniform mesh -> on/off seeded by it ->
-        free bound on the on/off mesh seeded by the on/off optimum.  If the on/off optimum falls
-        below 90 % of the coarse free work (a poor local optimum), on/off is solved again from the
-        'stimulate while shortening' pattern and the better one is kept.
+        free bound on the on/off mesh seeded by the on/off optimum.  On/off is solved first on the
+        coarse mesh (falling back to the 'stimulate while shortening' pattern if it ends below 90 %
+        of the free work, a poor local optimum) and then refined onto the full mesh.
 
         Returns {'free': the bound, 'on_off': ..., 'free_uniform_mesh': the seed solve}; failed solves are
         marked (success False), never dropped."""
         first = self.solve_free(intervals=self.settings.seed_intervals)
-        on_off = self.solve_on_off(first)
-        if first.success and (not on_off.success or on_off.work < 0.9 * first.work):
-            retry = self.solve_on_off(None)
-            if retry.success and (not on_off.success or retry.work > on_off.work):
-                on_off = retry
+        coarse_n = self.settings.seed_intervals
+
+        def poor(r, reference):
+            return reference is not None and reference.success and (not r.success or r.work < 0.9 * reference.work)
+
+        def better(a, b):
+            return b if b.success and (not a.success or b.work > a.work) else a
+
+        # on/off on the coarse seed mesh (cheap), with the 'stimulate while shortening' pattern as the
+        # fallback seed, then mesh continuation onto the full mesh
+        coarse = self.solve_on_off(first, intervals=coarse_n)
+        if poor(coarse, first):
+            coarse = better(coarse, self.solve_on_off(None, intervals=coarse_n))
+        if coarse_n == self.settings.intervals:
+            on_off = coarse
+        elif coarse.success:
+            on_off = self.solve_on_off(previous=coarse)
+            if poor(on_off, coarse):
+                on_off = better(on_off, self.solve_on_off(first))
+        else:
+            on_off = self.solve_on_off(first)
         if not on_off.success:
             return {"free": first, "on_off": on_off, "free_uniform_mesh": first}
         bound = self.solve_free_bound(on_off)

@@ -36,10 +36,11 @@ class WorkLoopStudySettings:
     tau_deact: float = 0.040  # [s]
     muscles: tuple | None = None  # OpenSim names or Table 1 labels; None = all 38
     kinematics_file: str | None = None  # CSV/.mot/.sto joint angles; None = calibrated bike
-    intervals: int = 60  # mesh intervals per cycle
+    intervals: int = 30  # mesh intervals per cycle (30 -> 60 changes leg power by 0.03 %)
     scheme: str = "radau3"
     length_harmonics: int = 24  # Fourier series of each l_MT(t) (exact to ~1e-9 m)
     workers: int = 2
+    resimulate: bool = True  # re-simulate each optimum with scipy (exact model): adds ~2 s per muscle
 
     def __post_init__(self):
         if not self.cadence_rpm > 0:
@@ -106,6 +107,8 @@ def solve_muscle(label, name, settings: WorkLoopStudySettings, traj: JointTrajec
             "joint_power_W": {j: (ma[j] * force * qd[j]).tolist() for j in path.joints},
             "fmax_N": float(mus.max_isometric_force[0]),
         })
+        if settings.resimulate:
+            out["resimulated_work_J"] = oo.resimulate(cycles=2)
     out["time_s"] = time.perf_counter() - t0
     return out
 
@@ -161,7 +164,13 @@ def run_study(settings: WorkLoopStudySettings, out="results/martin_nichols", log
             _progress(log, k, len(muscles), r)
     order = {name: i for i, (_, name) in enumerate(muscles)}
     results.sort(key=lambda r: order[r["muscle"]])
+    from .martin_nichols import check_summary, kinematics_check
+
+    check = kinematics_check(trajectory=traj)
+    check.to_csv(out / "kinematics_check.csv", index=False, float_format="%.4g")
     summary = write_outputs(results, settings, traj, out, time.perf_counter() - t_start)
+    summary["kinematics_check"] = check_summary(check)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     log(f"wrote {out}/ ({summary['wall_time_s']:.1f} s): leg power {summary['leg_power_mean_W']:.0f} W")
     return summary
 
@@ -203,13 +212,16 @@ def write_outputs(results, settings, traj, out: Path, wall_time):
                 "net_work_J": r["work_J"], "peak_power_W": float(pw.max()), "mean_power_W": r["mean_power_W"],
                 "free_excitation_work_J": r["free_work_J"],
             })
+            if "resimulated_work_J" in r:
+                row["resimulated_work_J"] = r["resimulated_work_J"]
+                row["resimulation_relative_difference"] = (r["resimulated_work_J"] - r["work_J"]) / r["work_J"]
             for j in JOINTS:
                 jp = np.array(r["joint_power_W"][j]) if j in r["joint_power_W"] else None
                 row[f"peak_{j}_power_W"] = float(jp.max()) if jp is not None else np.nan
                 row[f"mean_{j}_power_W"] = float(jp.mean()) if jp is not None else np.nan
         rows.append(row)
     table = pd.DataFrame(rows)
-    table.to_csv(out / "muscles.csv", index=False, float_format="%.6g")
+    table.to_csv(out / "muscles.csv", index=False, float_format="%.8g")
     crank = np.arange(360.0)
     by_angle = {"crank_deg": crank}
     net = {j: np.zeros(360) for j in JOINTS}
@@ -223,7 +235,7 @@ def write_outputs(results, settings, traj, out: Path, wall_time):
     for j in JOINTS:
         by_angle[f"net_{j}_power_W"] = net[j]
     by_angle["leg_power_W"] = leg
-    pd.DataFrame(by_angle).to_csv(out / "power_by_crank_angle.csv", index=False, float_format="%.6g")
+    pd.DataFrame(by_angle).to_csv(out / "power_by_crank_angle.csv", index=False, float_format="%.10g")
     exp = _experimental()
     onset = np.array([r["onset_lead_ms"] for r in ok])
     offset = np.array([r["offset_lead_ms"] for r in ok])
@@ -241,6 +253,8 @@ def write_outputs(results, settings, traj, out: Path, wall_time):
                        "summed_muscle_power_paper_simulation_W": exp["sim_summed_muscle_power_avg_W"],
                        **{f"{j}_power_model_minus_experiment_W": float(net[j].mean()) - exp["joint_power_avg_W"][j]
                           for j in JOINTS}},
+        "resimulation_max_relative_difference": (float(table.resimulation_relative_difference.abs().max())
+                                                 if "resimulation_relative_difference" in table else None),
         "solver": {"statuses": {r["label"]: r["statuses"] for r in results},
                    "total_solve_time_s": float(sum(r.get("time_s", 0.0) for r in results))},
         "wall_time_s": wall_time,
