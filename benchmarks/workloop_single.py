@@ -47,6 +47,7 @@ def euler_grid_search(mus, kin, tau_act, tau_deact, rate_hz=24000.0, step_deg=1.
     deg_all = t_cycle / P * 360.0
     report = max(n_steps * cycles // 10, 1)
     step = 0
+    np.seterr(all="ignore")  # diverging pairs overflow; they are counted and excluded below
     for c in range(cycles):
         for k in range(n_steps):
             u = (np.mod(deg_all[k] - onset, 360.0) < duration).astype(float)
@@ -64,9 +65,12 @@ def euler_grid_search(mus, kin, tau_act, tau_deact, rate_hz=24000.0, step_deg=1.
             if step % report == 0:
                 log(f"  baseline: {100 * step / (n_steps * cycles):.0f} % of {n_steps * cycles} Euler steps "
                     f"x {n} onset/offset pairs")
-    if not np.all(np.isfinite(work)):
-        raise RuntimeError("forward Euler diverged for some onset/offset pairs")
-    best = int(np.argmax(work))
+    valid = np.isfinite(work)
+    if not valid.any():
+        raise RuntimeError("forward Euler diverged for every onset/offset pair")
+    if not valid.all():
+        log(f"  baseline: forward Euler diverged for {np.count_nonzero(~valid)} of {n} pairs (excluded)")
+    best = int(np.argmax(np.where(valid, work, -np.inf)))
     return float(work[best]), float(onset[best]), float(np.mod(onset[best] + duration[best], 360.0)), work
 
 

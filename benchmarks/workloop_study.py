@@ -27,7 +27,9 @@ from problems.workloop_study import WorkLoopStudySettings, joint_trajectory, run
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--out", default="results/benchmarks/workloop_study.json")
-    p.add_argument("--baseline-muscles", default="VL,BFLH,Sol")
+    # VL is left out by default: forward Euler at 24 kHz diverges for every onset/offset pair on its
+    # pedalling kinematics (stable at 48 kHz); the fallback below doubles the rate when that happens
+    p.add_argument("--baseline-muscles", default="BFLH,Sol,RF")
     p.add_argument("--baseline-step-deg", type=float, default=2.0)
     args = p.parse_args(argv)
     import tempfile
@@ -54,15 +56,24 @@ def main(argv=None):
         kin = FourierLength.fit(P, tt, gait2392_path(name).length(traj.angles(tt)), 24)
         mus = gait2392(name)
         tb = time.perf_counter()
-        w, on, off, _ = euler_grid_search(mus, kin, 0.010, 0.040, step_deg=args.baseline_step_deg,
-                                          log=lambda *a: None)
+        rate = 24000.0
+        while True:
+            try:
+                w, on, off, works = euler_grid_search(mus, kin, 0.010, 0.040, rate_hz=rate,
+                                                      step_deg=args.baseline_step_deg, log=lambda *a: None)
+                break
+            except RuntimeError:
+                print(f"  baseline {lab}: forward Euler diverged at {rate / 1000:g} kHz, doubling the rate")
+                rate *= 2
         tb = time.perf_counter() - tb
         row = table.set_index("muscle").loc[lab]
         per_muscle.append({"muscle": lab, "baseline_s": tb, "work_baseline_J": w, "onset_baseline_deg": on,
                            "offset_baseline_deg": off, "work_collocation_J": float(row.net_work_J),
                            "collocation_per_muscle_s": wall / 38,
                            "ratio_per_muscle": tb / (wall / 38),
-                           "work_relative_difference": (w - row.net_work_J) / row.net_work_J})
+                           "work_relative_difference": (w - row.net_work_J) / row.net_work_J,
+                           "baseline_pairs_diverged": int(np.count_nonzero(~np.isfinite(works))),
+                           "baseline_rate_hz": rate})
         print(f"  baseline {lab}: {tb:.0f} s, {w:.3f} J vs collocation {row.net_work_J:.3f} J")
     result = {"study_wall_s": wall, "target_s": 20.0, "peak_rss_mb_one_process": peak_mb, "workers": 2,
               "muscles": 38, "formulations": ["on_off", "free"], "resimulation_included": False,

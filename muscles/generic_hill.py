@@ -10,13 +10,13 @@ Default activation: first order, tau 11/68 ms (Raasch 1997).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from . import _math as m
 from .activation import FirstOrderActivation
-from .validation import check_pennation, check_positive
+from .validation import broadcast_parameters, check_hill_parameters, check_pennation, check_positive
 
 # De Groote et al. 2016 curve constants
 _FL_B = np.array([[0.815, 1.055, 0.162, 0.063], [0.433, 0.717, -0.030, 0.200], [0.100, 1.000, 0.354, 0.000]])
@@ -37,13 +37,8 @@ class GenericHillMuscles:
     activation_dynamics: FirstOrderActivation = field(default_factory=FirstOrderActivation)
 
     def __post_init__(self):
-        n = len(self.names)
-        for f in fields(self):
-            if f.type == "np.ndarray":
-                object.__setattr__(self, f.name, np.broadcast_to(np.asarray(getattr(self, f.name), float), (n,)).copy())
-        check_positive(self.names, "max_isometric_force (F_max)", self.max_isometric_force, "N")
-        check_positive(self.names, "optimal_fiber_length (l_opt)", self.optimal_fiber_length, "m")
-        check_positive(self.names, "tendon_slack_length (l_slack)", self.tendon_slack_length, "m")
+        broadcast_parameters(self)
+        check_hill_parameters(self)
         check_pennation(self.names, self.pennation_angle_at_optimal)
         check_positive(self.names, "max_contraction_velocity", self.max_contraction_velocity, "l_opt/s")
 

@@ -25,7 +25,7 @@ import numpy as np
 from . import _math as m
 from .activation import ThelenActivation
 from .opensim_model import GAIT2392, read_thelen_properties
-from .validation import MuscleParameterError, check_pennation, check_positive
+from .validation import MuscleParameterError, broadcast_parameters, check_hill_parameters, check_pennation, check_positive
 
 E3 = math.e ** 3
 F_TOE = 0.33
@@ -72,15 +72,9 @@ class ThelenMuscles:
     smoothing: Smoothing = field(default_factory=Smoothing)
 
     def __post_init__(self):
-        n = len(self.names)
-        for f in fields(self):
-            if f.type == "np.ndarray":
-                arr = np.broadcast_to(np.asarray(getattr(self, f.name), dtype=float), (n,)).copy()
-                object.__setattr__(self, f.name, arr)
+        broadcast_parameters(self)
         names = self.names
-        check_positive(names, "max_isometric_force (F_max)", self.max_isometric_force, "N")
-        check_positive(names, "optimal_fiber_length (l_opt)", self.optimal_fiber_length, "m")
-        check_positive(names, "tendon_slack_length (l_slack)", self.tendon_slack_length, "m")
+        check_hill_parameters(self)
         check_pennation(names, self.pennation_angle_at_optimal)
         check_positive(names, "max_contraction_velocity", self.max_contraction_velocity, "l_opt/s")
         for fname in ("FmaxTendonStrain", "FmaxMuscleStrain", "KshapeActive", "KshapePassive", "Af",

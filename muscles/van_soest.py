@@ -16,14 +16,14 @@ sources to transcribe, so this is our stated choice.
 from __future__ import annotations
 
 import csv
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from . import _math as m
 from .activation import HatzeActivation
-from .validation import check_positive
+from .validation import broadcast_parameters, check_hill_parameters
 
 CONSTANTS_FILE = Path(__file__).parent / "data" / "vansoest_bobbert_muscle_constants.csv"
 
@@ -77,13 +77,8 @@ class VanSoestMuscles:
     smoothing_length: float = 1e-3  # [l_opt], softplus widths of SEE/PEE slack
 
     def __post_init__(self):
-        n = len(self.names)
-        for f in fields(self):
-            if f.type == "np.ndarray":
-                object.__setattr__(self, f.name, np.broadcast_to(np.asarray(getattr(self, f.name), float), (n,)).copy())
-        check_positive(self.names, "max_isometric_force (F_max)", self.max_isometric_force, "N")
-        check_positive(self.names, "optimal_fiber_length (lce_opt)", self.optimal_fiber_length, "m")
-        check_positive(self.names, "tendon_slack_length (SEE l_slack)", self.tendon_slack_length, "m")
+        broadcast_parameters(self)
+        check_hill_parameters(self, "lce_opt", "SEE l_slack")
 
     @property
     def n(self):

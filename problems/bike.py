@@ -214,16 +214,11 @@ class JointTrajectory:
 
     @classmethod
     def fit(cls, period, time, angles: dict, harmonics=10):
-        w = 2 * np.pi / period
-        cols = [np.ones_like(time)]
-        for k in range(1, harmonics + 1):
-            cols += [np.cos(k * w * time), np.sin(k * w * time)]
-        B = np.array(cols).T
+        from .kinematics import fourier_fit
+
         coeffs, residual = {}, {}
         for j, q in angles.items():
-            c, *_ = np.linalg.lstsq(B, q, rcond=None)
-            coeffs[j] = (float(c[0]), tuple(c[1::2]), tuple(c[2::2]))
-            residual[j] = float(np.max(np.abs(B @ c - q)))
+            coeffs[j], residual[j] = fourier_fit(period, time, q, harmonics)
         out = cls(period, coeffs)
         object.__setattr__(out, "fit_error", residual)
         return out

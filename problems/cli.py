@@ -32,6 +32,9 @@ def main(argv=None):
                         "or OpenSim .mot/.sto (default: the calibrated bike)")
     w.add_argument("--intervals", type=int, default=30, help="mesh intervals per cycle (default 30)")
     w.add_argument("--workers", type=int, default=2, help="parallel processes (default 2)")
+    w.add_argument("--model", default="gait2392", choices=["gait2392", "thelen2003-defaults"],
+                   help="Thelen2003 curve parameters: the gait2392 file's (default, as Martin & Nichols) or "
+                        "OpenSim's class defaults")
     e = sub.add_parser("emg", help="compare optimal onsets/offsets with EMG timing from a CSV")
     e.add_argument("emg_csv", help="CSV with columns muscle, onset_deg, offset_deg [, source, cadence]")
     e.add_argument("--study", default="results/martin_nichols/muscles.csv",
@@ -61,7 +64,7 @@ def main(argv=None):
         settings = WorkLoopStudySettings(
             cadence_rpm=args.cadence, tau_act=args.tau_act / 1000.0, tau_deact=args.tau_deact / 1000.0,
             muscles=tuple(m for m in args.muscles.split(",") if m) if args.muscles else None,
-            kinematics_file=args.kinematics, intervals=args.intervals, workers=args.workers)
+            kinematics_file=args.kinematics, intervals=args.intervals, workers=args.workers, model=args.model)
         try:
             summary = run_study(settings, args.out)
         except ValueError as exc:  # bad input: say what and how to fix it

@@ -8,6 +8,17 @@ import numpy as np
 from muscles import _math as m
 
 
+def fourier_fit(period, time, values, harmonics):
+    """Least-squares Fourier coefficients (a0, (a_k), (b_k)) of one-period samples, and the worst residual."""
+    w = 2 * np.pi / period
+    cols = [np.ones_like(time)]
+    for k in range(1, harmonics + 1):
+        cols += [np.cos(k * w * time), np.sin(k * w * time)]
+    B = np.array(cols).T
+    c, *_ = np.linalg.lstsq(B, values, rcond=None)
+    return (float(c[0]), tuple(c[1::2]), tuple(c[2::2])), float(np.max(np.abs(B @ c - values)))
+
+
 @dataclass(frozen=True)
 class FourierLength:
     """Periodic l_MT(t) = a0 + sum_k a_k cos(k w t) + b_k sin(k w t), w = 2 pi / period.
@@ -30,12 +41,8 @@ class FourierLength:
     @classmethod
     def fit(cls, period, time, length, harmonics=24):
         """Least-squares Fourier series of sampled l_MT(t) over one period."""
-        w = 2 * np.pi / period
-        cols = [np.ones_like(time)]
-        for k in range(1, harmonics + 1):
-            cols += [np.cos(k * w * time), np.sin(k * w * time)]
-        c, *_ = np.linalg.lstsq(np.array(cols).T, length, rcond=None)
-        return cls(period, float(c[0]), tuple(c[1::2]), tuple(c[2::2]))
+        (a0, ak, bk), _ = fourier_fit(period, time, length, harmonics)
+        return cls(period, a0, ak, bk)
 
     @property
     def omega(self):

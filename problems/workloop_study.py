@@ -25,6 +25,14 @@ from .martin_nichols import table1
 from .workloop import WorkLoop, WorkLoopSettings
 
 JOINTS = ("hip", "knee", "ankle")
+# Thelen2003 variants: the gait2392 file's curve parameters (what Martin & Nichols used), or the
+# Thelen2003Muscle class defaults of OpenSim (SPEC 2.1) with gait2392's per-muscle F_max, l_opt,
+# l_slack, pennation and v_max
+MODEL_VARIANTS = {
+    "gait2392": {},
+    "thelen2003-defaults": {"KshapeActive": 0.45, "KshapePassive": 5.0, "Af": 0.25, "Flen": 1.4,
+                            "FmaxTendonStrain": 0.04, "FmaxMuscleStrain": 0.6},
+}
 
 
 @dataclass(frozen=True)
@@ -41,12 +49,15 @@ class WorkLoopStudySettings:
     length_harmonics: int = 24  # Fourier series of each l_MT(t) (exact to ~1e-9 m)
     workers: int = 2
     resimulate: bool = True  # re-simulate each optimum with scipy (exact model): adds ~2 s per muscle
+    model: str = "gait2392"  # muscle model variant, see MODEL_VARIANTS
 
     def __post_init__(self):
         if not self.cadence_rpm > 0:
             raise ValueError(f"cadence must be > 0 rpm, got {self.cadence_rpm}.")
         if not (self.tau_act > 0 and self.tau_deact > 0):
             raise ValueError("tau_act and tau_deact must be > 0 s.")
+        if self.model not in MODEL_VARIANTS:
+            raise ValueError(f"unknown muscle model variant '{self.model}': use one of {sorted(MODEL_VARIANTS)}.")
 
 
 def resolve_muscles(requested):
@@ -80,7 +91,7 @@ def solve_muscle(label, name, settings: WorkLoopStudySettings, traj: JointTrajec
     P = traj.period
     tt = np.linspace(0, P, 1440, endpoint=False)
     kin = FourierLength.fit(P, tt, path.length(traj.angles(tt)), settings.length_harmonics)
-    mus = gait2392(name)
+    mus = gait2392(name, **MODEL_VARIANTS[settings.model])
     wl = WorkLoop(mus, kin, WorkLoopSettings(tau_act=settings.tau_act, tau_deact=settings.tau_deact,
                                              intervals=settings.intervals, scheme=settings.scheme))
     res = wl.solve()

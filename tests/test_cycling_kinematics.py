@@ -89,7 +89,7 @@ def test_mot_file(tmp_path):
 
 @pytest.mark.parametrize("mutate,match", [
     (lambda df: df.__setitem__("knee", df.knee.where(df.index != 3)), "NaN"),
-    (lambda df: df.drop(columns="ankle", inplace=True), "no ankle column"),
+    (lambda df: df.pop("ankle"), "no ankle column"),
     (lambda df: df.__setitem__("crank_angle_deg", df.crank_angle_deg.where(df.index != 5, 2.0)), "not increasing"),
     (lambda df: df.__setitem__("hip", df.hip + np.linspace(0, 20, len(df))), "does not return to its start"),
 ])

@@ -74,5 +74,16 @@ def test_bad_inputs_fail_clearly(tmp_path):
         resolve_muscles(["VL", "quadriceps"])
     with pytest.raises(ValueError, match="cadence must be > 0"):
         WorkLoopStudySettings(cadence_rpm=0)
+    with pytest.raises(ValueError, match="unknown muscle model variant"):
+        WorkLoopStudySettings(model="hill")
+
+
+def test_model_variant_changes_the_muscle(study, tmp_path):
+    s = run_study(WorkLoopStudySettings(muscles=("VL",), workers=1, resimulate=False, model="thelen2003-defaults"),
+                  tmp_path, log=lambda *a: None)
+    assert s["muscles_solved"] == 1
+    w = pd.read_csv(tmp_path / "muscles.csv").net_work_J.iloc[0]
+    w_gait2392 = study[2].set_index("muscle").net_work_J["VL"]
+    assert w > 0 and abs(w - w_gait2392) > 0.01 * w_gait2392
     assert resolve_muscles(["vl", "rect_fem_r", "soleus"]) == [("VL", "vas_lat_r"), ("RF", "rect_fem_r"),
                                                               ("Sol", "soleus_r")]
