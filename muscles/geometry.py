@@ -18,7 +18,6 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from . import _math as m
 from .opensim_model import MuscleNotFoundError
 
 DATA = Path(__file__).parent / "data"

@@ -15,8 +15,8 @@ Expressions are CasADi SX in the symbols returned by ``state``/``control``/``alg
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Any, Callable
+from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -284,7 +284,6 @@ class OptimalControlProblem:
 
     def maximize(self, expr, scale=1.0):
         self.minimize(-expr, scale)
-        self._maximize = True
 
     def periodic(self, offsets: dict | None = None, states=None):
         """States at the end of the last phase equal those at the start of the first phase,

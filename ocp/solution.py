@@ -212,7 +212,6 @@ class Solution:
         vals = f_vals(self._w, self._constants)
         vals = list(vals) if isinstance(vals, (list, tuple)) else [vals]
         syms, nums = list(tr.placeholder_symbols), [np.array(v) for v in vals]
-        known = {id(s) for s in syms}
         for ps in self.phases:  # boundary placeholders created after the problem was transcribed
             for sym, name, where in ps.phase.boundary_placeholders:
                 if not any(ca.is_equal(sym, s) for s in syms):

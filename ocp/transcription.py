@@ -19,8 +19,6 @@ from .schemes import Collocation, HermiteSimpson, Trapezoidal, _lagrange_matrice
 class PhaseLayout:
     state_grid: np.ndarray  # normalised [0, 1] times of state nodes
     control_grid: np.ndarray  # normalised times of control nodes
-    slices: dict  # name -> (offset, rows, cols) in w for X/U/Z blocks
-    duration_index: int | None
     interval_of_state: np.ndarray
     interval_of_control: np.ndarray
 
@@ -273,7 +271,7 @@ class Transcription:
                 integrals.append((sym, q[i]))
         interval_s = np.minimum((sg * N).astype(int), N - 1)
         interval_c = self._control_intervals(sch, N, cg)
-        self.layouts.append(PhaseLayout(sg, cg, {}, None, interval_s, interval_c))
+        self.layouts.append(PhaseLayout(sg, cg, interval_s, interval_c))
         return {"T": T, "X": X, "U": U, "Z": Z, "integrals": integrals, "F": F, "tc": tc}
 
     @staticmethod

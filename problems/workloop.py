@@ -12,9 +12,8 @@ velocity; path constraint: force equilibrium.  Net work W = integral of F_T (-v_
 """
 from __future__ import annotations
 
-import math
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np

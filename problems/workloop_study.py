@@ -7,10 +7,9 @@ the calibrated bike or a user's file), solved in parallel processes.
 from __future__ import annotations
 
 import json
-import math
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
@@ -105,7 +104,6 @@ def solve_muscle(label, name, settings: WorkLoopStudySettings, traj: JointTrajec
         oo = res["on_off"]
         crank = np.arange(360.0)
         t = crank / 360.0 * P
-        ps = oo.solution
         force = _force_on_grid(oo, t)
         q, qd = traj.angles(t), traj.velocities(t)
         ma = path.moment_arms(q)

@@ -1,6 +1,5 @@
 """Polynomial fits of gait2392 muscle paths against OpenSim points held out of the fit."""
 import casadi as ca
-import numpy as np
 import pandas as pd
 import pytest
 

@@ -142,7 +142,7 @@ def test_bad_problem_definitions_fail_clearly():
     with pytest.raises(ValueError, match="duration must be > 0"):
         ocp.add_phase(-1.0)
     ph = ocp.add_phase(1.0)
-    x = ph.state("x")
+    ph.state("x")
     with pytest.raises(ValueError, match="no dynamics"):
         ocp.minimize(0)
         IpoptSolver().solve(ocp)

@@ -1,7 +1,6 @@
 """The smooth (collocation) form of Thelen2003 against the exact form, and the implicit residual."""
 import casadi as ca
 import numpy as np
-import pytest
 
 from muscles.activation import ThelenActivation
 from muscles.thelen2003 import gait2392

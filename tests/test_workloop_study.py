@@ -1,6 +1,4 @@
 """The Martin & Nichols study end to end (issue 3, section 5): all 38 muscles, both formulations."""
-import json
-
 import numpy as np
 import pandas as pd
 import pytest
