@@ -1,0 +1,41 @@
+"""The command line: help, the workloop study on a user's kinematics file, and input errors."""
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from problems.bike import pedalling_kinematics
+from problems.cli import main
+
+
+def test_help_lists_the_studies(capsys):
+    assert main([]) == 0
+    out = capsys.readouterr().out
+    assert "workloop" in out and "demo" in out and "emg" in out
+
+
+def test_workloop_on_a_kinematics_file(tmp_path):
+    traj = pedalling_kinematics()
+    theta = np.arange(0, 360, 2.0)
+    q = traj.angles(theta / 360 * traj.period)
+    f = tmp_path / "angles.csv"
+    pd.DataFrame({"crank_angle_deg": theta, **{j: np.degrees(v) for j, v in q.items()}}).to_csv(f, index=False)
+    out = tmp_path / "run"
+    assert main(["workloop", "--muscles", "VL,Sol", "--kinematics", str(f), "--workers", "1",
+                 "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["muscles_solved"] == 2 and summary["settings"]["kinematics_file"] == str(f)
+    assert set(pd.read_csv(out / "muscles.csv").muscle) == {"VL", "Sol"}
+
+
+@pytest.mark.parametrize("args,message", [
+    (["workloop", "--cadence", "0"], "cadence must be > 0"),
+    (["workloop", "--muscles", "VL,quadriceps"], "unknown muscle"),
+    (["workloop", "--tau-act", "-5"], "must be > 0 ms"),
+])
+def test_bad_arguments_exit_with_a_message(args, message, capsys, tmp_path):
+    with pytest.raises(SystemExit) as exc:
+        main(args + ["--out", str(tmp_path)])
+    assert exc.value.code == 2
+    assert message in capsys.readouterr().err
