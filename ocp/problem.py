@@ -74,6 +74,18 @@ def _vec(value, n, what):
     return arr
 
 
+def as_sx(expr):
+    """An expression (number, numpy array or SX) as CasADi SX."""
+    return expr if isinstance(expr, ca.SX) else ca.SX(expr)
+
+
+def _constraint_entry(expr, lower, upper, scale, what):
+    """(vectorised expression, lower, upper, scale) with bounds broadcast to its size."""
+    expr = ca.vec(as_sx(expr))
+    n = expr.numel()
+    return (expr, _vec(lower, n, f"{what} lower"), _vec(upper, n, f"{what} upper"), _vec(scale, n, f"{what} scale"))
+
+
 def _bounds_pair(spec, n, what):
     """A boundary spec: a value (fixed) or a (lower, upper) pair."""
     if spec is None:
@@ -166,7 +178,7 @@ class Phase:
         """d(state)/dt for every state: ``{state_symbol: rate_expression}``."""
         for sym, rate in rates.items():
             var = self._var_of(sym, "state")
-            rate = ca.SX(rate) if not isinstance(rate, ca.SX) else rate
+            rate = as_sx(rate)
             if rate.shape != var.symbol.shape:
                 rate = ca.reshape(rate, var.symbol.shape)
             self._dynamics[var.name] = rate
@@ -179,14 +191,11 @@ class Phase:
 
     def path_constraint(self, expr, lower=0.0, upper=0.0, scale=1.0):
         """lower <= expr/scale... evaluated at every control node; equality by default."""
-        expr = ca.vec(ca.SX(expr) if not isinstance(expr, ca.SX) else expr)
-        n = expr.numel()
-        self.path_constraints.append((expr, _vec(lower, n, "path lower"), _vec(upper, n, "path upper"),
-                                      _vec(scale, n, "path scale")))
+        self.path_constraints.append(_constraint_entry(expr, lower, upper, scale, "path"))
 
     def integral(self, integrand):
         """Placeholder for the integral of ``integrand`` over the phase (quadrature of the scheme)."""
-        integrand = ca.SX(integrand) if not isinstance(integrand, ca.SX) else integrand
+        integrand = as_sx(integrand)
         if integrand.numel() != 1:
             raise ValueError("integral: the integrand must be scalar (sum it first).")
         ph = ca.SX.sym(f"int{len(self.integrals)}_{self.name}")
@@ -274,13 +283,10 @@ class OptimalControlProblem:
 
     def constraint(self, expr, lower=0.0, upper=0.0, scale=1.0):
         """A boundary/event constraint on placeholders, parameters and constants."""
-        expr = ca.vec(ca.SX(expr) if not isinstance(expr, ca.SX) else expr)
-        n = expr.numel()
-        self.boundary_constraints.append((expr, _vec(lower, n, "lower"), _vec(upper, n, "upper"),
-                                          _vec(scale, n, "scale")))
+        self.boundary_constraints.append(_constraint_entry(expr, lower, upper, scale, "constraint"))
 
     def minimize(self, expr, scale=1.0):
-        self.objective = (ca.SX(expr) if not isinstance(expr, ca.SX) else expr, float(scale))
+        self.objective = (as_sx(expr), float(scale))
 
     def maximize(self, expr, scale=1.0):
         self.minimize(-expr, scale)

@@ -9,6 +9,7 @@ import casadi as ca
 import numpy as np
 import pandas as pd
 
+from .problem import as_sx
 from .schemes import Collocation
 
 
@@ -112,7 +113,7 @@ class PhaseSolution:
         ocp = self._owner.problem
         syms = [ph.time] + [v.symbol for v in ph.variables]
         syms += [p.symbol for p in ocp.parameters] + [c.symbol for c in ocp.constants]
-        expr = ca.SX(expr) if not isinstance(expr, ca.SX) else expr
+        expr = as_sx(expr)
         f = ca.Function("sample", syms, [ca.vec(expr)])
         args = [t[None, :]]
         for v in ph.variables:
@@ -218,7 +219,7 @@ class Solution:
                     t, v = ps.nodes(name)
                     syms.append(sym)
                     nums.append(v[:, 0] if where == "initial" else v[:, -1])
-        expr = ca.SX(expr) if not isinstance(expr, ca.SX) else expr
+        expr = as_sx(expr)
         f = ca.Function("value", syms, [expr], {"allow_free": True})
         if f.has_free():
             raise ValueError(f"value(): the expression uses symbols unknown to this solution: {f.free_sx()}; "

@@ -4,6 +4,19 @@ from __future__ import annotations
 import numpy as np
 
 
+def _finish_crank_axes(fig, ax, path):
+    """Common crank-angle axis, legend and file output of the power figures."""
+    import matplotlib.pyplot as plt
+
+    ax.set_xlim(0, 360)
+    ax.set_xlabel("crank angle [deg] (0 = TDC)")
+    ax.set_ylabel("power [W]")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def study_figures(results, net, leg, exp, out):
     import matplotlib
 
@@ -37,13 +50,7 @@ def study_figures(results, net, leg, exp, out):
                 if j in by["BFLH"]["joint_power_W"]:
                     ax.plot(crank, by["BFLH"]["joint_power_W"][j], color="C3", ls=ls, label=f"BFLH at the {j}")
         ax.axhline(0, color="0.7", lw=0.8)
-        ax.set_xlim(0, 360)
-        ax.set_xlabel("crank angle [deg] (0 = TDC)")
-        ax.set_ylabel("power [W]")
-        ax.legend(fontsize=8)
-        fig.tight_layout()
-        fig.savefig(out / "power_VL_BFLH.png", dpi=110)
-        plt.close(fig)
+        _finish_crank_axes(fig, ax, out / "power_VL_BFLH.png")
     # 3. joint power by muscle for each joint
     fig, axes = plt.subplots(1, 3, figsize=(15, 4), sharey=True)
     for ax, j in zip(axes, ("hip", "knee", "ankle")):
@@ -72,10 +79,4 @@ def study_figures(results, net, leg, exp, out):
         ax.axhline(exp["joint_power_avg_W"][j], color=colors[j], ls="--", lw=0.9)
     ax.plot(crank, leg, color="k", lw=2.4, label=f"leg: mean {leg.mean():.0f} W")
     ax.axhline(exp["leg_power_avg_W"], color="k", ls="--", lw=0.9, label="dashed: experimental cycle means")
-    ax.set_xlim(0, 360)
-    ax.set_xlabel("crank angle [deg] (0 = TDC)")
-    ax.set_ylabel("power [W]")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(out / "joint_and_leg_power.png", dpi=110)
-    plt.close(fig)
+    _finish_crank_axes(fig, ax, out / "joint_and_leg_power.png")

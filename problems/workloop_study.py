@@ -177,9 +177,7 @@ def run_study(settings: WorkLoopStudySettings, out="results/martin_nichols", log
 
     check = kinematics_check(trajectory=traj)
     check.to_csv(out / "kinematics_check.csv", index=False, float_format="%.4g")
-    summary = write_outputs(results, settings, traj, out, time.perf_counter() - t_start)
-    summary["kinematics_check"] = check_summary(check)
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    summary = write_outputs(results, settings, traj, out, time.perf_counter() - t_start, check_summary(check))
     log(f"wrote {out}/ ({summary['wall_time_s']:.1f} s): leg power {summary['leg_power_mean_W']:.0f} W")
     return summary
 
@@ -199,7 +197,7 @@ def _progress(log, k, n, r):
         log(f"  [{k:2d}/{n}] {r['label']:6s} FAILED: {r.get('statuses') or r.get('error')}")
 
 
-def write_outputs(results, settings, traj, out: Path, wall_time):
+def write_outputs(results, settings, traj, out: Path, wall_time, kinematics_summary=None):
     ok = [r for r in results if r.get("success")]
     P = traj.period
     rows = []
@@ -268,12 +266,12 @@ def write_outputs(results, settings, traj, out: Path, wall_time):
                    "total_solve_time_s": float(sum(r.get("time_s", 0.0) for r in results))},
         "wall_time_s": wall_time,
     }
+    if kinematics_summary is not None:
+        summary["kinematics_check"] = kinematics_summary
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    try:
-        from .workloop_figures import study_figures
-        study_figures(ok, net, leg, exp, out)
-    except ImportError:
-        pass
+    from .workloop_figures import study_figures
+
+    study_figures(ok, net, leg, exp, out)
     return summary
 
 
