@@ -174,9 +174,10 @@ class Phase:
         raise KeyError(f"phase '{self.name}' has no variable '{name}'; it has {[v.name for v in self.variables]}.")
 
     # ---------------------------------------------------------------- equations
-    def dynamics(self, rates: dict):
-        """d(state)/dt for every state: ``{state_symbol: rate_expression}``."""
-        for sym, rate in rates.items():
+    def dynamics(self, rates):
+        """d(state)/dt for every state: ``{state_symbol: rate_expression}`` for scalar states, or a
+        list of (state_symbol, rate_expression) pairs (vector symbols cannot be dictionary keys)."""
+        for sym, rate in (rates.items() if isinstance(rates, dict) else rates):
             var = self._var_of(sym, "state")
             rate = as_sx(rate)
             if rate.shape != var.symbol.shape:
@@ -185,7 +186,7 @@ class Phase:
 
     def _var_of(self, sym, kind):
         for v in self.variables:
-            if v.kind == kind and ca.is_equal(v.symbol, sym):
+            if v.kind == kind and v.symbol.shape == sym.shape and ca.is_equal(v.symbol, sym):
                 return v
         raise ValueError(f"phase '{self.name}': {sym} is not a {kind} of this phase.")
 

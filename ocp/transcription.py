@@ -200,8 +200,10 @@ class Transcription:
         quad = ca.vertcat(*[q[1] for q in ph.integrals]) if ph.integrals else ca.SX(0, 1)
         syms = [ph.time, ph.symbols("state"), ph.symbols("control"), ph.symbols("algebraic"),
                 self._sx_params(), self._sx_constants()]
-        F = ca.Function(f"rhs_{ph.name}", syms, [ph.state_rates(), path, quad],
-                        ["t", "x", "u", "z", "p", "c"], ["xdot", "path", "quad"])
+        # common subexpressions removed once here: problems often reuse one model term (e.g. muscle
+        # forces) in dynamics, constraints and objective
+        outs = ca.cse([ph.state_rates(), path, quad])
+        F = ca.Function(f"rhs_{ph.name}", syms, outs, ["t", "x", "u", "z", "p", "c"], ["xdot", "path", "quad"])
         self._check_free(F, ph)
         # state values at the control nodes (where the dynamics are evaluated)
         if isinstance(sch, Collocation):

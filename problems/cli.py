@@ -35,6 +35,18 @@ def main(argv=None):
     w.add_argument("--model", default="gait2392", choices=["gait2392", "thelen2003-defaults"],
                    help="Thelen2003 curve parameters: the gait2392 file's (default, as Martin & Nichols) or "
                         "OpenSim's class defaults")
+    sp = sub.add_parser("sprint", help="van Soest & Casius 2000: isokinetic sprint pedalling, optimal on/off STIM of "
+                                       "8 muscles for maximal crank power at one cadence or over a sweep")
+    sp.add_argument("--cadence", type=float, default=None, help="one cadence [rpm] (default 120 when no --sweep)")
+    sp.add_argument("--sweep", default=None, help="cadences [rpm] as start:stop:step (e.g. 60:240:10) or a list "
+                                                  "90,120,150; solves both models unless --no-activation-dynamics")
+    sp.add_argument("--no-activation-dynamics", action="store_true",
+                    help="only the model without activation dynamics (gamma = c STIM)")
+    sp.add_argument("--both-models", action="store_true", help="with --cadence: solve both models")
+    sp.add_argument("--intervals", type=int, default=60, help="mesh intervals per cycle (default 60)")
+    sp.add_argument("--workers", type=int, default=2, help="parallel processes (default 2)")
+    sp.add_argument("--out", default="results/van_soest", help="output folder (default: results/van_soest); "
+                                                               "finished points in <out>/points are reused")
     e = sub.add_parser("emg", help="compare optimal onsets/offsets with EMG timing from a CSV")
     e.add_argument("emg_csv", help="CSV with columns muscle, onset_deg, offset_deg [, source, cadence]")
     e.add_argument("--study", default="results/martin_nichols/muscles.csv",
@@ -70,6 +82,27 @@ def main(argv=None):
         except ValueError as exc:  # bad input: say what and how to fix it
             p.error(str(exc))
         return 0 if not summary["muscles_failed"] else 1
+    if args.command == "sprint":
+        from .sprint_study import SprintStudySettings, parse_sweep, run_study
+
+        try:
+            if args.sweep is not None:
+                cadences = parse_sweep(args.sweep)
+                models = ("no_activation_dynamics",) if args.no_activation_dynamics else \
+                    ("standard", "no_activation_dynamics")
+            else:
+                c = 120.0 if args.cadence is None else args.cadence
+                if not c > 0:
+                    raise ValueError(f"--cadence must be > 0 rpm, got {c:g}")
+                cadences = [c]
+                models = ("no_activation_dynamics",) if args.no_activation_dynamics else \
+                    (("standard", "no_activation_dynamics") if args.both_models else ("standard",))
+            settings = SprintStudySettings(cadences_rpm=tuple(cadences), models=models, intervals=args.intervals,
+                                           workers=args.workers)
+        except ValueError as exc:
+            p.error(str(exc))
+        summary = run_study(settings, args.out)
+        return 0 if not summary["failed_points"] else 1
     if args.command == "emg":
         from .emg import compare_emg
 

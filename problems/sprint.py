@@ -1,0 +1,658 @@
+"""Isokinetic sprint pedalling (van Soest & Casius 2000) as direct-collocation problems.
+
+One leg, hip and trunk fixed, crank angular velocity prescribed, periodic over one revolution.
+The foot angle is the remaining degree of freedom (forward dynamics).  8 van Soest & Bobbert
+muscles with Hatze activation (or none).  Objective: mean power delivered to the crank.
+
+- ``free``: STIM_i(t) in [0, 1], piecewise constant per mesh interval (the upper bound);
+- ``on_off``: one onset and one offset per muscle.  The 16 switches, sorted, cut the cycle
+  into phases with a constant on/off pattern whose durations are decision variables (SPEC 4.2);
+  the order comes from the free-STIM solution, and when a phase collapses the two switches
+  around it are swapped and the problem solved again.
+
+Variables are order one: normalised calcium gamma/c, l_CE/l_opt, v_CE in l_opt/s, forces in F_max.
+Muscle dynamics are implicit (CE velocity a decision variable, force equilibrium a constraint).
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from ocp import Free, IpoptSolver, OptimalControlProblem
+from .van_soest_casius import MUSCLE_ORDER, VanSoestCasiusModel, build_model, reference_foot_angle
+
+# a first guess of who is on where (crank deg): extensors in the downstroke, flexors in the upstroke;
+# only the seed of the first, free-STIM solve
+GUESS_PATTERN_DEG = {"GLU": (0, 150), "HAM": (30, 200), "RF": (280, 80), "VAS": (320, 120),
+                     "GAS": (40, 200), "SOL": (20, 170), "TA": (240, 20), "ILI": (190, 330)}
+
+
+@dataclass(frozen=True)
+class SprintSettings:
+    """Settings of one isokinetic sprint solve (defaults: van Soest & Casius where they apply)."""
+
+    cadence_rpm: float = 120.0
+    activation_dynamics: bool = True  # False: gamma = c STIM (the paper's second model)
+    intervals: int = 60  # mesh intervals per cycle (split over the phases for on/off)
+    scheme: str = "radau3"
+    tol: float = 1e-6
+    max_iter: int = 2000
+    passive_joint_moments: bool = False  # van Soest & Casius had none beyond the muscles' PEE
+    legs: int = 2  # power reported for two legs (left-right symmetry), as in the paper
+    power_scale_W: float = 500.0  # order of the objective, for scaling only
+    swap_rounds: int = 1  # order updates after collapsed on/off phases
+    symbolic: str = "MX"  # see ocp.IpoptSolver
+    reserve_weight: float = 1e-3  # [1/(N m)^2] penalty of the foot reserve moment in the first stage
+    stim_regularisation: float = 1e-3  # weight (x power scale) of the quadratic STIM cost of free STIM
+
+    def __post_init__(self):
+        if not (np.isfinite(self.cadence_rpm) and self.cadence_rpm > 0):
+            raise ValueError(f"cadence must be > 0 rpm, got {self.cadence_rpm}.")
+        if self.intervals < 16:
+            raise ValueError(f"intervals must be >= 16 (one per on/off phase), got {self.intervals}.")
+
+    @property
+    def period(self):
+        return 60.0 / self.cadence_rpm
+
+    @property
+    def crank_speed(self):  # [rad/s]
+        return 2 * math.pi * self.cadence_rpm / 60.0
+
+
+class IsokineticSprint:
+    """Builds and solves the free-STIM and on/off problems at one cadence."""
+
+    def __init__(self, settings: SprintSettings | None = None, model: VanSoestCasiusModel | None = None):
+        self.settings = s = settings or SprintSettings()
+        self.model = model or build_model(passive_joint_moments=s.passive_joint_moments)
+        self.n = len(self.model.names)
+        self.period = s.period
+        self.omega = s.crank_speed
+        self.solver = IpoptSolver(tol=s.tol, max_iter=s.max_iter, symbolic=s.symbolic)
+        # on/off starts at the free optimum: a small monotone barrier and no push away from the
+        # bounds keep IPOPT there (the adaptive update jumped to mu ~ 0.5 and lost it)
+        self.seeded_solver = IpoptSolver(tol=s.tol, max_iter=s.max_iter, symbolic=s.symbolic, mu_strategy="monotone",
+                                         options={"mu_init": 1e-5, "bound_push": 1e-9, "bound_frac": 1e-9})
+        self._functions = self._build_functions()
+
+    # ------------------------------------------------------------------ model as CasADi Functions
+    def _leg_terms(self, t, phi, w, lce_rel, smooth, reserve=0.0):
+        """Crank kinematics, muscle forces and the foot's acceleration at (t, foot angle, foot
+        velocity, l_CE/l_opt); ``smooth`` selects the collocation or the exact SEE/PEE forms."""
+        mdl = self.model
+        leg, mus = mdl.leg, mdl.muscles
+        th = self.omega * t
+        r = leg.bike.crank_length_m
+        p = r * ca.vertcat(ca.sin(th), ca.cos(th))
+        pd = r * self.omega * ca.vertcat(ca.cos(th), -ca.sin(th))
+        pdd = -self.omega ** 2 * p
+        q, qd = ca.vertcat(p, phi), ca.vertcat(pd, w)
+        lmt = mdl.mtc_lengths(q)
+        lopt, fmax = ca.DM(mus.optimal_fiber_length), ca.DM(mus.max_isometric_force)
+        see = mus.see_force(lmt - lce_rel * lopt, smooth=smooth)  # F / F_max
+        force = see * fmax
+        Jl = mdl.mtc_length_jacobian(q)
+        Q = -ca.mtimes(Jl.T, force) + leg.generalised_forces(leg.passive_moments(q, qd), q)
+        lhs0 = leg.inverse_dynamics(q, qd, ca.vertcat(pdd, 0))
+        M = leg.mass_matrix(q)
+        alpha = (Q[2] + reserve - lhs0[2]) / M[2, 2]
+        f_on_leg = lhs0[0:2] + M[0:2, 2] * alpha - Q[0:2]  # force of the crank on the foot [N]
+        return dict(q=q, qd=qd, pdd=pdd, th=th, pd=pd, lmt=lmt, see=see, force=force, Jl=Jl, alpha=alpha,
+                    f_pedal=-f_on_leg, crank_power=ca.dot(f_on_leg, -pd))
+
+    def _build_functions(self):
+        mdl, n = self.model, self.n
+        leg, mus = mdl.leg, mdl.muscles
+        hatze = mus.activation_dynamics
+        lopt = ca.DM(mus.optimal_fiber_length)
+        t = ca.SX.sym("t")
+        phi, w = ca.SX.sym("foot_angle"), ca.SX.sym("foot_velocity")
+        lce = ca.SX.sym("lce_rel", n)
+        v = ca.SX.sym("v_ce", n)  # [l_opt/s]
+        g = ca.SX.sym("gamma_rel", n)  # gamma / c
+        tau_r = ca.SX.sym("reserve")  # [N m] on the foot angle: a continuation aid, zero in every result
+        alpha_reserve = self._leg_terms(t, phi, w, lce, smooth=True, reserve=tau_r)["alpha"]
+        k = self._leg_terms(t, phi, w, lce, smooth=True)
+        th, q, qd = k["th"], k["q"], k["qd"]
+        qa = hatze.active_state(hatze.c * g, lce)
+        resid = mus.ce_force(qa, lce, v, smooth=True) + mus.pee_force(lce * lopt, smooth=True) - k["see"]
+        lmt_dot = ca.mtimes(k["Jl"], qd)
+        passive_power = ca.dot(leg.passive_moments(q, qd), leg.joint_velocities(q, qd))
+        E = leg.energy(q, qd)[0]
+        Edot = leg.energy_rate(q, qd, ca.vertcat(k["pdd"], k["alpha"]))
+        reach = leg.hip_ankle_distance(q) / (leg.segments.upper_leg.length_m + leg.segments.lower_leg.length_m)
+        t_hat = ca.vertcat(ca.cos(th), -ca.sin(th))
+        r_hat = ca.vertcat(ca.sin(th), ca.cos(th))
+        inputs = [t, phi, w, lce, v, g]
+        names = ["t", "foot_angle", "foot_velocity", "lce_rel", "v_ce", "gamma_rel"]
+        F = {
+            "foot_acceleration": ca.Function("foot_acceleration", inputs + [tau_r], [alpha_reserve], names + ["reserve"],
+                                             ["alpha"]),
+            "equilibrium": ca.Function("equilibrium", inputs, [resid], names, ["residual"]),
+            "crank_power": ca.Function("crank_power", inputs, [k["crank_power"]], names, ["P"]),
+            "reach": ca.Function("reach", [t, phi], [reach]),
+            "outputs": ca.Function("outputs", inputs,
+                                   [k["crank_power"], ca.dot(k["f_pedal"], t_hat), ca.dot(k["f_pedal"], r_hat),
+                                    k["force"], -k["force"] * lmt_dot, passive_power, Edot, E, k["lmt"], qa,
+                                    leg.joint_angles(q), lmt_dot],
+                                   names, ["crank_power", "tangential_force", "radial_force", "muscle_force",
+                                           "mtc_power", "passive_power", "energy_rate", "energy", "mtc_length",
+                                           "active_state", "joint_angles", "mtc_velocity"]),
+        }
+        # explicit forward dynamics of the exact (unsmoothed) model, x = (phi, w, l_CE [m], gamma/c)
+        x = ca.SX.sym("x", 2 + 2 * n)
+        stim = ca.SX.sym("stim", n)
+        lce_m, g_x = x[2:2 + n], x[2 + n:]
+        kx = self._leg_terms(t, x[0], x[1], lce_m / lopt, smooth=False)
+        g_eff = g_x if self.settings.activation_dynamics else stim
+        q_x = hatze.active_state(hatze.c * g_eff, lce_m / lopt)
+        f_ce = kx["see"] - mus.pee_force(lce_m)
+        v_exact = mus.ce_velocity(q_x, lce_m / lopt, f_ce) * lopt
+        dg = hatze.m * (stim - g_x) if self.settings.activation_dynamics else 0 * g_x
+        xdot = ca.vertcat(x[1], kx["alpha"], v_exact, dg)
+        F["forward"] = ca.Function("forward", [t, x, stim], [xdot, kx["crank_power"]])
+        F["forward_jac"] = ca.Function("forward_jac", [t, x, stim], [ca.jacobian(xdot, x)])
+        return F
+
+    # ------------------------------------------------------------------ problem pieces
+    def _declare(self, ph, stim, guess=None, reserve=None):
+        """Variables, dynamics and constraints of one phase; returns its crank-power integrand.
+        ``reserve``: a reserve moment [N m] on the foot angle (continuation stage only)."""
+        s, n, F = self.settings, self.n, self._functions
+        guess = guess or {}
+        phi = ph.state("foot_angle", math.radians(60), math.radians(250), guess=guess.get("foot_angle"))
+        w = ph.state("foot_velocity", -80.0, 80.0, scale=10.0, guess=guess.get("foot_velocity"))
+        lce = ph.state("lce_rel", 0.3, 1.9, size=n, guess=guess.get("lce_rel"))
+        v = ph.algebraic("v_ce", -12.5, 25.0, size=n, scale=5.0, guess=guess.get("v_ce"))
+        if s.activation_dynamics:
+            g = ph.state("gamma_rel", 0.0, 1.0, size=n, guess=guess.get("gamma_rel"))
+            ph.dynamics([(g, self.model.muscles.activation_dynamics.m * (stim - g))])
+        else:
+            g = stim
+        args = (ph.time, phi, w, lce, v, g)
+        ph.dynamics([(phi, w), (w, F["foot_acceleration"](*args, 0.0 if reserve is None else reserve)), (lce, v)])
+        ph.path_constraint(F["equilibrium"](*args))
+        # knee never straighter than ~20 deg: near full extension the inverse kinematics' derivatives
+        # blow up (d acos/dx at x -> 1) and IPOPT's steps with them
+        ph.path_constraint(F["reach"](ph.time, phi), lower=0.3, upper=0.98)
+        return F["crank_power"](*args)
+
+    def build_free(self, guess=None, intervals=None, reserve_weight=None):
+        """Free STIM.  ``reserve_weight`` [1/(N m)^2]: add a penalised reserve moment on the foot angle
+        (the first stage of the continuation: the reference guess does not satisfy the foot's
+        dynamics, the reserve makes it feasible; the second stage removes it)."""
+        P = self.period
+        tag = "_reserve" if reserve_weight else ""
+        ocp = OptimalControlProblem(f"sprint_free{tag}_{self.settings.cadence_rpm:g}rpm")
+        ph = ocp.add_phase(P, intervals or self.settings.intervals, self.settings.scheme, name="cycle")
+        stim = ph.control("stim", 0.0, 1.0, size=self.n, piecewise_constant=True,
+                          guess=(guess or {}).get("stim", 0.5))
+        reserve = ph.control("foot_reserve", -200.0, 200.0, scale=10.0, guess=0.0) if reserve_weight else None
+        power = self._declare(ph, stim, guess, reserve)
+        ocp.periodic()
+        if reserve_weight:
+            ocp.reserve_cost = reserve_weight * ph.integral(reserve ** 2) / P
+        # a tiny quadratic STIM cost makes the Hessian definite in STIM (the bang-bang optimum has
+        # singular arcs otherwise); its share of the objective is reported by the solution
+        reg = self.settings.stim_regularisation * ph.integral(ca.sumsqr(stim)) / P
+        ocp.sprint_power = ph.integral(power) / P
+        cost = reg + (ocp.reserve_cost if reserve_weight else 0)
+        ocp.maximize(ocp.sprint_power - cost * self.settings.power_scale_W, scale=self.settings.power_scale_W)
+        return ocp
+
+    def build_on_off(self, events, guess=None, intervals=None):
+        """``events``: list of (time [s], muscle index, +1 on / -1 off), sorted, within one period
+        starting at the first event.  Phase k runs from event k to event k+1 (the last to the
+        first + period) with the pattern that holds between them."""
+        P, n = self.period, self.n
+        N = intervals or self.settings.intervals
+        t0 = events[0][0]
+        ocp = OptimalControlProblem(f"sprint_onoff_{self.settings.cadence_rpm:g}rpm",
+                                    start_time=Free(t0 - 0.5 * P, t0 + 0.5 * P, t0))
+        patterns = pattern_of_phases(events, n)
+        times = [e[0] for e in events] + [t0 + P]
+        durations = np.maximum(np.diff(times), 0.0)
+        d_guess = np.maximum(durations, 0.01 * P)
+        d_guess *= P / d_guess.sum()
+        counts = mesh_split(d_guess, N)
+        total = 0
+        phases = []
+        for k, (pat, d, cnt) in enumerate(zip(patterns, d_guess, counts)):
+            ph = ocp.add_phase(Free(0.0, P, float(d)), int(cnt), self.settings.scheme, name=f"p{k}")
+            total = total + ph.integral(self._declare(ph, ca.DM(pat), guess))
+            phases.append(ph)
+        ocp.constraint((sum(ph.duration for ph in phases) - P) / P)
+        ocp.periodic()
+        ocp.sprint_power = total / P
+        ocp.maximize(ocp.sprint_power, scale=self.settings.power_scale_W)
+        ocp.sprint_events = list(events)
+        ocp.sprint_phase_guess = (t0 + np.concatenate([[0.0], np.cumsum(d_guess)[:-1]]), d_guess)
+        return ocp
+
+    # ------------------------------------------------------------------ initial guess
+    def reference_guess(self, pattern_deg=None, cycles=3):
+        """Consistent states for a plausible pattern: the foot follows the reference profile and each
+        muscle is simulated (exact model, scipy) along the muscle-tendon length that profile gives."""
+        pattern_deg = pattern_deg or GUESS_PATTERN_DEG
+        P, n, mus = self.period, self.n, self.model.muscles
+        on = np.array([pattern_deg[m] for m in self.model.names], float) / 360.0 * P
+        stim_of = lambda t: np.array([_on(t, a, b, P) for a, b in on])  # noqa: E731
+        F = self._functions
+        lopt = mus.optimal_fiber_length
+
+        def foot(t):
+            return reference_foot_angle(self.omega * t)
+
+        def foot_rate(t, h=1e-5):
+            return (foot(t + h) - foot(t - h)) / (2 * h)
+
+        lmt_fun = F["outputs"]
+        hatze = mus.activation_dynamics
+
+        def rhs(t, x):
+            lce_m, gr = x[:n], x[n:]
+            g_eff = gr if self.settings.activation_dynamics else stim_of(t)
+            out = lmt_fun(t, foot(t), foot_rate(t), lce_m / lopt, np.zeros(n), g_eff)
+            lmt = np.array(out[8]).ravel()
+            qa = hatze.active_state(hatze.c * g_eff, lce_m / lopt)
+            f_ce = mus.see_force(lmt - lce_m) - mus.pee_force(lce_m)
+            vce = mus.ce_velocity(qa, lce_m / lopt, f_ce) * lopt
+            dg = hatze.m * (stim_of(t) - gr) if self.settings.activation_dynamics else 0 * gr
+            return np.concatenate([vce, dg])
+
+        edges = sorted(set([0.0, P] + [x for x in on.ravel() if 0 < x < P]))
+        x = np.concatenate([lopt * 1.0, np.full(n, 0.1)])
+        ts, xs = [], []
+        for c in range(cycles):
+            for a, b in zip(edges[:-1], edges[1:]):
+                sol = solve_ivp(rhs, (a, b), x, method="LSODA", rtol=1e-6, atol=1e-9,
+                                t_eval=np.linspace(a, b, max(3, int(200 * (b - a) / P))))
+                x = sol.y[:, -1]
+                if c == cycles - 1:
+                    ts.append(sol.t)
+                    xs.append(sol.y)
+        t_all, x_all = np.concatenate(ts), np.concatenate(xs, axis=1)
+        keep = np.concatenate([[True], np.diff(t_all) > 1e-12])
+        t_all, x_all = t_all[keep], x_all[:, keep]
+        lce_rel = x_all[:n] / lopt[:, None]
+        vce = np.gradient(lce_rel, t_all, axis=1)
+
+        def interp(arr):
+            return lambda t: np.array([np.interp(np.mod(t, P), t_all, row) for row in np.atleast_2d(arr)]).ravel()
+
+        guess = {"foot_angle": lambda t: float(foot(t)), "foot_velocity": lambda t: float(foot_rate(t)),
+                 "lce_rel": interp(lce_rel), "v_ce": interp(vce), "stim": lambda t: stim_of(t)}
+        if self.settings.activation_dynamics:
+            guess["gamma_rel"] = interp(x_all[n:])
+        return guess
+
+    # ------------------------------------------------------------------ solve
+    def _solve(self, kind, ocp, guess=None, solver=None):
+        t0 = time.perf_counter()
+        sol = (solver or self.solver).solve(ocp, guess=guess)
+        return SprintSolution(kind, self, ocp, sol, time.perf_counter() - t0)
+
+    def solve_free(self, guess=None, intervals=None):
+        """Free STIM, seeded by ``guess`` (a previous SprintSolution, e.g. a neighbouring cadence) or
+        by the reference pattern's consistent states."""
+        if isinstance(guess, SprintSolution):
+            ocp = self.build_free(intervals=intervals)
+            return self._solve("free", ocp, guess=_rescaled(guess.solution, self.period))
+        if not self.settings.activation_dynamics:
+            # homotopy: the model with activation dynamics is solved first and seeds this one
+            # (from the reference guess directly IPOPT ended in restoration)
+            from dataclasses import replace
+
+            sibling = IsokineticSprint(replace(self.settings, activation_dynamics=True), self.model)
+            seed = sibling.solve_free(intervals=intervals)
+            if not seed.success:
+                return seed
+            out = self._solve("free", self.build_free(intervals=intervals), guess=seed.solution,
+                              solver=self.seeded_solver)
+            out.stages = seed.stages + [seed.summary()]
+            return out
+        stage1 = self._solve("free", self.build_free(self.reference_guess(), intervals=intervals,
+                                                     reserve_weight=self.settings.reserve_weight))
+        if not stage1.success:
+            return stage1
+        out = self._solve("free", self.build_free(intervals=intervals), guess=stage1.solution)
+        out.stages = [stage1.summary()]
+        return out
+
+    def events_from_free(self, free: "SprintSolution"):
+        from .workloop import _longest_on_interval
+
+        t, u = free.stim_samples()
+        events = []
+        for i in range(self.n):
+            onset, dur = _longest_on_interval(t, u[i], self.period)
+            events += [(onset, i, +1), (onset + dur, i, -1)]
+        return sort_events(events, self.period)
+
+    def solve_on_off(self, free: "SprintSolution", intervals=None):
+        """On/off seeded by the free-STIM optimum; collapsed phases trigger an order update."""
+        events = self.events_from_free(free)
+        ocp = self.build_on_off(events, intervals=intervals)
+        best = self._solve("on_off", ocp, guess=_CycleGuess(free.solution, ocp.sprint_phase_guess, self.period),
+                           solver=self.seeded_solver)
+        history = [best.summary()]
+        for _ in range(self.settings.swap_rounds):
+            if not best.success:
+                break
+            swapped = best.swapped_events()
+            if swapped is None:
+                break
+            trial = self._solve("on_off", self.build_on_off(swapped, intervals=intervals), guess=best.solution,
+                                solver=self.seeded_solver)
+            history.append(trial.summary())
+            if trial.success and trial.mean_power > best.mean_power + 1e-6 * abs(best.mean_power):
+                best = trial
+            else:
+                break
+        best.order_history = history
+        return best
+
+    def solve(self, guess=None):
+        """Free STIM (upper bound) then on/off seeded by it.  Failed solves are marked, never dropped."""
+        free = self.solve_free(guess=guess.get("free") if isinstance(guess, dict) else guess)
+        if not free.success:
+            return {"free": free, "on_off": free.failed_copy("on_off")}
+        return {"free": free, "on_off": self.solve_on_off(free)}
+
+
+# ---------------------------------------------------------------------- helpers
+def _on(t, onset, offset, period):
+    """1 if t lies in the circular interval [onset, offset)."""
+    x = np.mod(t - onset, period)
+    return 1.0 if x < np.mod(offset - onset, period) else 0.0
+
+
+def sort_events(events, period):
+    """Events into one period starting at the earliest, as (time, muscle, +1|-1)."""
+    ev = sorted(((float(np.mod(t, period)), i, s) for t, i, s in events), key=lambda e: e[0])
+    return ev
+
+
+def pattern_of_phases(events, n):
+    """On/off pattern (n values) of each phase between consecutive events (circular)."""
+    state = np.zeros(n)
+    # state just before the first event: muscles whose last event (circularly) is an onset are on
+    last = {}
+    for _, i, s in events:
+        last[i] = s
+    for i, s in last.items():
+        state[i] = 1.0 if s > 0 else 0.0
+    out = []
+    for _, i, s in events:
+        state = state.copy()
+        state[i] = 1.0 if s > 0 else 0.0
+        out.append(state)
+    return out
+
+
+def mesh_split(durations, total):
+    """Integer interval counts proportional to durations, at least one each, summing to ``total``."""
+    d = np.asarray(durations, float)
+    raw = d / d.sum() * (total - len(d))
+    cnt = 1 + np.floor(raw).astype(int)
+    rest = total - cnt.sum()
+    order = np.argsort(-(raw - np.floor(raw)))
+    cnt[order[:rest]] += 1
+    return cnt
+
+
+def _rescaled(solution, period):
+    """A solution of another cadence as a guess: its phase times scaled to this period."""
+    return _TimeScaled(solution, period / (solution.end_time - solution.start_time))
+
+
+class _CycleGuess:
+    """A one-cycle solution seen through another phase split (start times, durations) of the cycle."""
+
+    def __init__(self, sol, split, period):
+        starts, durations = split
+        self.start_time = float(starts[0])
+        self.parameters = {}
+        self.phases = [_PhaseWindow(sol, float(a), float(d), period) for a, d in zip(starts, durations)]
+
+
+class _PhaseWindow:
+    def __init__(self, sol, start, duration, period):
+        self._sol, self._P = sol, period
+        self.start_time, self.duration = start, duration
+        self.names = [n for n in sol.phases[0].names if n != "stim"]
+
+    def interpolate(self, name, times):
+        t = np.asarray(times, float)
+        for ps in self._sol.phases:
+            if name not in ps.names:
+                raise KeyError(name)
+        # wrap into the solved cycle; each time goes to the phase that contains it
+        t0 = self._sol.start_time
+        tt = t0 + np.mod(t - t0, self._P)
+        out = None
+        for ps in self._sol.phases:
+            sel = (tt >= ps.start_time - 1e-12) & (tt <= ps.start_time + ps.duration + 1e-12)
+            if not np.any(sel):
+                continue
+            v = np.atleast_2d(ps.interpolate(name, tt[sel]))
+            if out is None:
+                out = np.zeros((v.shape[0], len(tt)))
+            out[:, sel] = v
+        return out[0] if out.shape[0] == 1 else out
+
+
+class _TimeScaled:
+    """Wraps a Solution so the transcription's guess resampling sees phases stretched in time."""
+
+    def __init__(self, sol, factor):
+        self._sol, self._f = sol, factor
+        self.start_time = sol.start_time * factor
+        self.phases = [_PhaseScaled(p, factor) for p in sol.phases]
+        self.parameters = {}
+
+
+class _PhaseScaled:
+    def __init__(self, ps, f):
+        self._ps, self._f = ps, f
+        self.start_time, self.duration = ps.start_time * f, ps.duration * f
+        self.names = ps.names
+
+    def interpolate(self, name, times):
+        vals = self._ps.interpolate(name, np.asarray(times) / self._f)
+        if name == "foot_velocity":
+            return vals / self._f
+        if name == "v_ce":
+            return vals / self._f
+        return vals
+
+
+class SprintSolution:
+    """A solved sprint problem with what users report: mean power (one and both legs), on/off angles."""
+
+    def __init__(self, kind, problem: IsokineticSprint, ocp, solution, solve_time):
+        self.kind, self.problem, self.ocp, self.solution = kind, problem, ocp, solution
+        self.solve_time = solve_time
+        self.success = solution.success if solution is not None else False
+        self.status = solution.status if solution is not None else "not solved"
+        self.order_history = []
+        self.stages = []
+
+    def failed_copy(self, kind):
+        out = SprintSolution(kind, self.problem, None, None, 0.0)
+        out.status = f"not attempted: the free-STIM solve ended with {self.status}"
+        return out
+
+    @property
+    def mean_power(self):
+        """Mean crank power of one leg [W] (without the free-STIM regularisation)."""
+        return float(self.solution.value(self.ocp.sprint_power))
+
+    @property
+    def mean_power_legs(self):
+        return self.problem.settings.legs * self.mean_power
+
+    def stim_samples(self):
+        ts, us = [], []
+        for ps in self.solution.phases:
+            if "stim" in ps.names:
+                t, u = ps.nodes("stim")
+            else:
+                t = ps.grid("control")
+                k = ps.phase.index
+                pat = pattern_of_phases(self.ocp.sprint_events, self.problem.n)[k]
+                u = np.repeat(np.asarray(pat)[:, None], len(t), axis=1)
+            ts.append(t)
+            us.append(u)
+        return np.concatenate(ts), np.concatenate(us, axis=1)
+
+    def on_off_angles(self):
+        """{muscle: (onset_deg, offset_deg)} for on/off solutions (crank angle, 0 = TDC)."""
+        if self.kind != "on_off":
+            raise ValueError("on/off angles exist only for on/off solutions.")
+        P = self.problem.period
+        times = self.event_times()
+        out = {}
+        for name in self.problem.model.names:
+            out[name] = tuple(float(np.mod(times[(name, s)], P) / P * 360.0) for s in (+1, -1))
+        return out
+
+    def event_times(self):
+        sol = self.solution
+        starts = [ps.start_time for ps in sol.phases]
+        names = self.problem.model.names
+        return {(names[i], s): starts[k] for k, (_, i, s) in enumerate(self.ocp.sprint_events)}
+
+    def swapped_events(self, tol=1e-3):
+        """Events with the order updated around the first collapsed phase between switches of two
+        different muscles; None when no phase collapsed."""
+        P = self.problem.period
+        ev = self.ocp.sprint_events
+        starts = [ps.start_time for ps in self.solution.phases]
+        durs = [ps.duration for ps in self.solution.phases]
+        m = len(ev)
+        for k in range(m):
+            a, b = k, (k + 1) % m
+            if durs[k] < tol * P and ev[a][1] != ev[b][1]:
+                new = [(starts[j], i, s) for j, (_, i, s) in enumerate(ev)]
+                new[a], new[b] = (new[b][0], new[b][1], new[b][2]), (new[a][0], new[a][1], new[a][2])
+                new[a] = (starts[a], new[a][1], new[a][2])
+                new[b] = (starts[a] + 1e-4 * P, new[b][1], new[b][2])
+                return sort_events(new, P)
+        return None
+
+    def trajectory(self, samples=361):
+        """DataFrame over one cycle (1 deg of crank angle by default): crank angle, crank power,
+        pedal forces, STIM, active state, muscle forces and powers, energy terms."""
+        import pandas as pd
+
+        prob, sol = self.problem, self.solution
+        P, n, names = prob.period, prob.n, prob.model.names
+        F = prob._functions["outputs"]
+        rows = []
+        t_abs = sol.start_time + np.linspace(0, P, samples)
+        for ps in sol.phases:
+            sel = (t_abs >= ps.start_time - 1e-12) & (t_abs <= ps.start_time + ps.duration + 1e-12)
+            tt = t_abs[sel]
+            if len(tt) == 0:
+                continue
+            t_abs[sel] = np.inf  # each sample once
+            phi = ps.interpolate("foot_angle", tt)
+            w = ps.interpolate("foot_velocity", tt)
+            lce = np.atleast_2d(ps.interpolate("lce_rel", tt)).reshape(n, -1)
+            v = np.atleast_2d(ps.interpolate("v_ce", tt)).reshape(n, -1)
+            if "stim" in ps.names:
+                st = np.atleast_2d(ps.interpolate("stim", tt)).reshape(n, -1)
+            else:
+                pat = pattern_of_phases(self.ocp.sprint_events, n)[ps.phase.index]
+                st = np.repeat(np.asarray(pat)[:, None], len(tt), axis=1)
+            g = np.atleast_2d(ps.interpolate("gamma_rel", tt)).reshape(n, -1) if "gamma_rel" in ps.names else st
+            out = F.map(len(tt))(tt[None, :], np.ravel(phi)[None, :], np.ravel(w)[None, :], lce, v, g)
+            out = [np.array(o) for o in out]
+            for j, t in enumerate(tt):
+                row = {"time_s": t, "crank_deg": float(np.mod(prob.omega * t, 2 * np.pi) * 180 / np.pi),
+                       "foot_angle_deg": float(np.degrees(np.ravel(phi)[j])), "crank_power_W": out[0][0, j],
+                       "tangential_force_N": out[1][0, j], "radial_force_N": out[2][0, j],
+                       "passive_power_W": out[5][0, j], "energy_rate_W": out[6][0, j], "energy_J": out[7][0, j]}
+                for i, name in enumerate(names):
+                    row[f"{name}_stim"] = st[i, j]
+                    row[f"{name}_active_state"] = out[9][i, j]
+                    row[f"{name}_force_N"] = out[3][i, j]
+                    row[f"{name}_mtc_power_W"] = out[4][i, j]
+                    row[f"{name}_ce_velocity_lopt_s"] = v[i, j]
+                for k, jn in enumerate(("ankle", "knee", "hip")):
+                    row[f"{jn}_angle_deg"] = float(np.degrees(out[10][k, j]))
+                rows.append(row)
+        return pd.DataFrame(rows).sort_values("time_s").reset_index(drop=True)
+
+    def energy_balance(self, samples=3601):
+        """Cycle integrals [J] (trapezoid on ``samples`` points): muscles + passive moments =
+        crank + change of segment energy (gravity is inside the segment energy)."""
+        tr = self.trajectory(samples)
+        t = tr.time_s.to_numpy()
+        p_mus = tr[[f"{m}_mtc_power_W" for m in self.problem.model.names]].sum(axis=1).to_numpy()
+        W_mus = float(np.trapezoid(p_mus, t))
+        W_pas = float(np.trapezoid(tr.passive_power_W, t))
+        W_crank = float(np.trapezoid(tr.crank_power_W, t))
+        dE = float(tr.energy_J.iloc[-1] - tr.energy_J.iloc[0])
+        return {"muscle_work_J": W_mus, "passive_work_J": W_pas, "crank_work_J": W_crank, "segment_energy_change_J": dE,
+                "imbalance_J": W_mus + W_pas - W_crank - dE,
+                "worst_power_residual_W": float(np.max(np.abs(p_mus + tr.passive_power_W - tr.crank_power_W
+                                                              - tr.energy_rate_W)))}
+
+    def resimulate(self):
+        """Mean crank power [W, one leg] of the optimal STIM applied to the exact model (hard
+        switches for on/off, interval-wise constant STIM for free), integrated by scipy Radau over one
+        cycle from the solution's initial state."""
+        prob, sol = self.problem, self.solution
+        n, P = prob.n, prob.period
+        F, J = prob._functions["forward"], prob._functions["forward_jac"]
+        lopt = prob.model.muscles.optimal_fiber_length
+        ps0 = sol.phases[0]
+        t0 = ps0.start_time
+        x0 = np.concatenate([[ps0.interpolate("foot_angle", t0).item(), ps0.interpolate("foot_velocity", t0).item()],
+                             np.ravel(ps0.interpolate("lce_rel", t0)) * lopt,
+                             np.ravel(ps0.interpolate("gamma_rel", t0)) if "gamma_rel" in ps0.names else np.zeros(n)])
+        work = 0.0
+        x = x0
+        for ps in sol.phases:
+            if ps.duration <= 1e-12:
+                continue
+            if "stim" in ps.names:
+                edges = ps.start_time + np.linspace(0, ps.duration, ps.phase.intervals + 1)
+                segs = [(a, b, np.ravel(ps.interpolate("stim", 0.5 * (a + b)))) for a, b in zip(edges[:-1], edges[1:])]
+            else:
+                pat = np.asarray(pattern_of_phases(self.ocp.sprint_events, n)[ps.phase.index])
+                segs = [(ps.start_time, ps.start_time + ps.duration, pat)]
+            for a, b, u in segs:
+                def f(t, y, u=u):
+                    dx, pw = F(t, y, u)
+                    return np.append(np.array(dx).ravel(), float(pw))
+
+                def jac(t, y, u=u):
+                    Jx = np.array(J(t, y, u))
+                    return np.pad(Jx, ((0, 1), (0, 1)))
+
+                r = solve_ivp(lambda t, y: f(t, y[:-1]), (a, b), np.append(x, 0.0), method="Radau",
+                              jac=lambda t, y: jac(t, y[:-1]), rtol=1e-8, atol=1e-9)
+                if not r.success:
+                    raise RuntimeError(f"re-simulation failed at t = {r.t[-1]:.4f} s: {r.message}")
+                x = r.y[:-1, -1]
+                work += r.y[-1, -1]
+        return work / P
+
+    def summary(self):
+        s = self.solution
+        out = {"formulation": self.kind, "ipopt_status": self.status, "success": self.success,
+               "build_and_solve_time_s": self.solve_time}
+        if s is not None:
+            out.update({"iterations": s.iterations, "solve_time_s": s.wall_time})
+        if self.success:
+            out.update({"mean_power_one_leg_W": self.mean_power, "mean_power_W": self.mean_power_legs})
+        return out

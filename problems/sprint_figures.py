@@ -1,0 +1,91 @@
+"""Figures of the van Soest & Casius study (PNG, matplotlib without a screen)."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+LABELS = {"standard": "with activation dynamics", "no_activation_dynamics": "without activation dynamics"}
+
+
+def _crank_axis(ax):
+    ax.set_xlim(0, 360)
+    ax.set_xticks(range(0, 361, 90))
+    ax.set_xlabel("crank angle [deg] (0 = top dead centre)")
+    ax.grid(alpha=0.3)
+
+
+def make_figures(results, table, summary, settings, out: Path):
+    out = Path(out)
+    ok = table[table.success]
+    # power-cadence
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for m in settings.models:
+        t = ok[ok.model == m].sort_values("cadence_rpm")
+        if t.empty:
+            continue
+        ax.plot(t.cadence_rpm, t.on_off_power_W, "o-", label=f"on/off, {LABELS[m]}")
+        ax.plot(t.cadence_rpm, t.free_power_W, ":", color=ax.lines[-1].get_color(), label=f"free STIM, {LABELS[m]}")
+        opt = summary["models"][m]
+        if opt.get("optimal_cadence_rpm"):
+            ax.plot(opt["optimal_cadence_rpm"], opt["max_power_W"], "k*", ms=12)
+    ax.set_xlabel("cadence [rpm]")
+    ax.set_ylabel("mean crank power, two legs [W]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "power_cadence.png", dpi=120)
+    plt.close(fig)
+    # vasti on/off vs cadence
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for m in settings.models:
+        t = ok[ok.model == m].sort_values("cadence_rpm")
+        if t.empty:
+            continue
+        on = np.unwrap(np.radians(t.vasti_on_deg.astype(float)))
+        ax.plot(t.cadence_rpm, np.degrees(on), "o-", label=f"VAS on, {LABELS[m]}")
+        ax.plot(t.cadence_rpm, t.vasti_off_deg, "s--", color=ax.lines[-1].get_color(), label=f"VAS off, {LABELS[m]}")
+    ax.set_xlabel("cadence [rpm]")
+    ax.set_ylabel("crank angle [deg]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "vasti_on_off_vs_cadence.png", dpi=120)
+    plt.close(fig)
+    # vasti CE velocity at each model's optimal cadence
+    fig, ax = plt.subplots(figsize=(6, 4))
+    v_opt = summary["vasti_ce_velocity_of_max_power_lopt_s"]
+    for m in settings.models:
+        c = summary["models"][m].get("optimal_cadence_rpm")
+        r = next((r for r in results.values() if r and r.get("success") and r["model"] == m
+                  and r["cadence_rpm"] == c), None)
+        if r is None:
+            continue
+        tr = r["trajectory"]
+        ax.plot(tr["crank_deg"], tr["VAS_ce_velocity_lopt_s"], ".", ms=2, label=f"{LABELS[m]} ({c:g} rpm)")
+    ax.axhline(v_opt, color="k", ls="--", label=f"velocity of maximal CE power ({v_opt:.2f} l_opt/s)")
+    ax.set_ylabel("VAS contractile-element velocity [l_opt/s] (shortening < 0)")
+    _crank_axis(ax)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "vasti_ce_velocity.png", dpi=120)
+    plt.close(fig)
+    # pedal forces at 120 rpm
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for m in settings.models:
+        r = results.get(f"{m}_120rpm")
+        if not (r and r.get("success")):
+            continue
+        tr = r["trajectory"]
+        ax.plot(tr["crank_deg"], tr["tangential_force_N"], ".", ms=2, label=f"tangential, {LABELS[m]}")
+        ax.plot(tr["crank_deg"], tr["radial_force_N"], ".", ms=2, label=f"radial (outward +), {LABELS[m]}")
+    ax.set_ylabel("pedal force, one leg [N]")
+    _crank_axis(ax)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "pedal_forces_120rpm.png", dpi=120)
+    plt.close(fig)

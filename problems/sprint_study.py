@@ -1,0 +1,213 @@
+"""The van Soest & Casius (2000) study: isokinetic sprint power vs cadence, with and without
+activation dynamics.  ``cyclingocp sprint`` runs it; results go to ``results/van_soest/``.
+
+Each (model, cadence) point is solved in a worker (see :mod:`problems.sweep`): free STIM (upper
+bound), then one onset/offset per muscle seeded by it; the nearest solved cadence seeds the
+free-STIM solve of the next one.
+"""
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .sprint import IsokineticSprint, SprintSettings
+from .sweep import run_sweep
+
+MODELS = {"standard": True, "no_activation_dynamics": False}  # name -> activation dynamics on?
+GUESS_SAMPLES = 121  # states stored per point (normalised cycle time) to seed neighbours
+
+
+def parse_sweep(spec: str):
+    """'60:240:10' -> [60, 70, ..., 240] rpm; '90,120,150' also works."""
+    spec = (spec or "").strip()
+    if not spec:
+        raise ValueError("empty sweep specification: use start:stop:step in rpm, e.g. 60:240:10, or a list 90,120.")
+    try:
+        if ":" in spec:
+            a, b, c = (float(x) for x in spec.split(":"))
+            if c <= 0 or b < a:
+                raise ValueError
+            vals = list(np.round(np.arange(a, b + 0.5 * c, c), 6))
+        else:
+            vals = [float(x) for x in spec.split(",") if x.strip()]
+    except ValueError:
+        raise ValueError(f"cannot read sweep '{spec}': use start:stop:step with step > 0 and stop >= start "
+                         f"(e.g. 60:240:10) or a comma-separated list of cadences in rpm.") from None
+    if not vals:
+        raise ValueError(f"sweep '{spec}' contains no cadence.")
+    bad = [v for v in vals if not v > 0]
+    if bad:
+        raise ValueError(f"cadences must be > 0 rpm, got {bad} in '{spec}'.")
+    return vals
+
+
+@dataclass(frozen=True)
+class SprintStudySettings:
+    cadences_rpm: tuple = (120.0,)
+    models: tuple = ("standard", "no_activation_dynamics")
+    intervals: int = 60
+    workers: int = 2
+
+    def __post_init__(self):
+        unknown = [m for m in self.models if m not in MODELS]
+        if unknown:
+            raise ValueError(f"unknown model(s) {unknown}: use {sorted(MODELS)}.")
+        if not self.cadences_rpm:
+            raise ValueError("no cadence given.")
+
+
+def point_key(model, cadence):
+    return f"{model}_{cadence:g}rpm"
+
+
+def _guess_from_point(seed, period):
+    """Guess functions of time from a stored neighbour (states on normalised cycle time)."""
+    g = seed["guess"]
+    s = np.asarray(g["s"])
+    out = {}
+    for name, vals in g["values"].items():
+        arr = np.atleast_2d(np.asarray(vals, float))
+        scale = seed["period_s"] / period if name in ("foot_velocity", "v_ce") else 1.0
+
+        def f(t, arr=arr, scale=scale):
+            x = np.mod(np.asarray(t, float) / period, 1.0)
+            return np.array([np.interp(x, s, row, period=1.0) for row in arr]).ravel() * scale
+        out[name] = f if arr.shape[0] > 1 else (lambda t, f=f: float(f(t)[0]))
+    return out
+
+
+def solve_point(args, seed=None):
+    """One (model, cadence): a JSON-serialisable dict with powers, on/off angles and trajectories."""
+    t0 = time.perf_counter()
+    settings = SprintSettings(cadence_rpm=args["cadence_rpm"], activation_dynamics=MODELS[args["model"]],
+                              intervals=args["intervals"])
+    prob = IsokineticSprint(settings)
+    free = None
+    if seed is not None and seed.get("success") and seed.get("model") == args["model"]:
+        guess = _guess_from_point(seed, prob.period)
+        free = prob._solve("free", prob.build_free(guess), solver=prob.seeded_solver)
+        if not free.success:
+            free = None
+    if free is None:
+        free = prob.solve_free()
+    out = {"model": args["model"], "cadence_rpm": args["cadence_rpm"], "period_s": prob.period,
+           "free_status": free.status, "seeded_by": seed.get("key") if seed else None}
+    if not free.success:
+        out.update(success=False, status=f"free STIM: {free.status}", time_s=time.perf_counter() - t0)
+        return out
+    on_off = prob.solve_on_off(free)
+    out.update({"free_power_W": free.mean_power_legs, "on_off_status": on_off.status,
+                "order_updates": on_off.order_history})
+    if not on_off.success:
+        out.update(success=False, status=f"on/off: {on_off.status}", time_s=time.perf_counter() - t0)
+        return out
+    tr = on_off.trajectory(361)
+    names = prob.model.names
+    s = (tr.time_s.to_numpy() - tr.time_s.iloc[0]) / prob.period
+    guess_vals = {}
+    ps_all = free.solution.phases[0]
+    tt = free.solution.start_time + np.linspace(0, 1, GUESS_SAMPLES) * prob.period
+    for v in ("foot_angle", "foot_velocity", "lce_rel", "v_ce", "gamma_rel", "stim"):
+        if v in ps_all.names:
+            guess_vals[v] = np.atleast_2d(ps_all.interpolate(v, tt)).tolist()
+    resim = on_off.resimulate()
+    balance = on_off.energy_balance()
+    out.update({
+        "success": True, "status": on_off.status, "on_off_power_W": on_off.mean_power_legs,
+        "resimulated_on_off_power_W": settings.legs * resim, "energy_balance": balance,
+        "on_off_deg": on_off.on_off_angles(),
+        "trajectory": {"crank_deg": tr.crank_deg.round(3).tolist(), "s": s.tolist(),
+                       "tangential_force_N": tr.tangential_force_N.tolist(), "radial_force_N": tr.radial_force_N.tolist(),
+                       "crank_power_W": tr.crank_power_W.tolist(),
+                       "VAS_ce_velocity_lopt_s": tr.VAS_ce_velocity_lopt_s.tolist(),
+                       "VAS_active_state": tr.VAS_active_state.tolist(), "VAS_stim": tr.VAS_stim.tolist()},
+        "guess": {"s": np.linspace(0, 1, GUESS_SAMPLES).tolist(), "values": guess_vals},
+        "free_solve_s": free.solve_time, "on_off_solve_s": on_off.solve_time,
+        "muscles": list(names),
+    })
+    out["time_s"] = time.perf_counter() - t0
+    out["progress"] = f"on/off {out['on_off_power_W']:.0f} W (free {out['free_power_W']:.0f} W), {out['time_s']:.0f} s"
+    return out
+
+
+def run_study(settings: SprintStudySettings, out="results/van_soest", executor=None, log=print):
+    out = Path(out)
+    points = [(point_key(m, c), {"model": m, "cadence_rpm": float(c), "intervals": settings.intervals})
+              for m in settings.models for c in settings.cadences_rpm]
+    log(f"sprint study: {len(points)} point(s) ({', '.join(settings.models)}; "
+        f"{', '.join(f'{c:g}' for c in settings.cadences_rpm)} rpm), {settings.workers} worker(s)")
+    t0 = time.perf_counter()
+
+    def distance(a, b):
+        return abs(a["cadence_rpm"] - b["cadence_rpm"]) + (0 if a["model"] == b["model"] else 1e6)
+
+    results = run_sweep(points, solve_point, out / "points", executor=executor, workers=settings.workers,
+                        distance=distance, log=log)
+    summary = write_outputs(results, settings, out, time.perf_counter() - t0)
+    log(f"wrote {out}/: " + "; ".join(f"{m}: optimum {v['optimal_cadence_rpm']:g} rpm, {v['max_power_W']:.0f} W"
+                                       for m, v in summary["models"].items() if v.get("optimal_cadence_rpm")))
+    return summary
+
+
+def ce_velocity_of_max_power(muscles, index):
+    """CE shortening velocity [l_opt/s] (negative) at which the force-velocity curve at q = 1,
+    l_CE = l_opt gives maximal power."""
+    from scipy.optimize import minimize_scalar
+
+    def neg_power(v):
+        f = muscles.ce_force(np.ones(muscles.n), np.ones(muscles.n), np.full(muscles.n, v))[index]
+        return f * v  # power = -F v for v < 0
+
+    r = minimize_scalar(neg_power, bounds=(-12.0, -0.01), method="bounded")
+    return float(r.x)
+
+
+def write_outputs(results, settings, out: Path, wall_time):
+    out.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for key, r in results.items():
+        if r is None:
+            continue
+        rows.append({"model": r.get("model"), "cadence_rpm": r.get("cadence_rpm"), "success": bool(r.get("success")),
+                     "status": r.get("status"), "on_off_power_W": r.get("on_off_power_W"),
+                     "free_power_W": r.get("free_power_W"), "resimulated_on_off_power_W": r.get("resimulated_on_off_power_W"),
+                     "vasti_on_deg": (r.get("on_off_deg") or {}).get("VAS", [None, None])[0],
+                     "vasti_off_deg": (r.get("on_off_deg") or {}).get("VAS", [None, None])[1],
+                     "time_s": r.get("time_s")})
+    table = pd.DataFrame(rows).sort_values(["model", "cadence_rpm"])
+    table.to_csv(out / "power_cadence.csv", index=False, float_format="%.6g")
+    summary = {"wall_time_s": wall_time, "settings": asdict(settings), "models": {},
+               "failed_points": [k for k, r in results.items() if not (r or {}).get("success")],
+               "power_reported_for": "two legs (single-leg model doubled, as van Soest & Casius)"}
+    from .van_soest_casius import build_model
+
+    vmodel = build_model()
+    v_opt = ce_velocity_of_max_power(vmodel.muscles, list(vmodel.names).index("VAS"))
+    for m in settings.models:
+        ok = table[(table.model == m) & table.success]
+        if ok.empty:
+            summary["models"][m] = {"optimal_cadence_rpm": None}
+            continue
+        best = ok.loc[ok.on_off_power_W.idxmax()]
+        summary["models"][m] = {"optimal_cadence_rpm": float(best.cadence_rpm), "max_power_W": float(best.on_off_power_W),
+                                "free_power_at_optimum_W": float(best.free_power_W),
+                                "optimum_at_sweep_edge": bool(best.cadence_rpm in (ok.cadence_rpm.min(), ok.cadence_rpm.max())
+                                                              and len(ok) > 1)}
+    summary["vasti_ce_velocity_of_max_power_lopt_s"] = v_opt
+    r120 = {m: results.get(point_key(m, 120.0)) for m in settings.models}
+    for m, r in r120.items():
+        if r and r.get("success"):
+            pd.DataFrame([{"muscle": k, "onset_deg": v[0], "offset_deg": v[1]} for k, v in r["on_off_deg"].items()]) \
+                .to_csv(out / ("stim_120rpm.csv" if m == "standard" else f"stim_120rpm_{m}.csv"), index=False,
+                        float_format="%.3f")
+    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    from .sprint_figures import make_figures
+
+    make_figures(results, table, summary, settings, out)
+    return summary

@@ -1,0 +1,117 @@
+"""Parameter sweeps that survive failures and resume: each point is solved by a function in a
+``concurrent.futures`` executor and written to its own JSON file the moment it finishes.
+
+- any executor with ``submit`` works: a process pool by default, or e.g. the one a
+  ``dask.distributed`` client gives (``client.get_executor()``), for clusters;
+- re-running skips points whose file says they succeeded, and retries the others;
+- a point that fails (IPOPT status or exception) is written with its status; the rest go on;
+- points are submitted nearest-first from anchors, so each can be seeded with the closest
+  point already solved (``seed`` argument of the solve function).
+
+Example (dask; not a dependency of this package)::
+
+    from dask.distributed import Client
+    client = Client("tcp://scheduler:8786")
+    run_sweep(points, solve_point, "results/sweep", executor=client.get_executor())
+"""
+from __future__ import annotations
+
+import json
+import os
+import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from pathlib import Path
+
+
+def point_file(folder: Path, key: str) -> Path:
+    return Path(folder) / f"{key}.json"
+
+
+def load_point(folder, key):
+    f = point_file(folder, key)
+    if not f.exists():
+        return None
+    try:
+        return json.loads(f.read_text())
+    except json.JSONDecodeError:  # a point interrupted while writing: solve it again
+        return None
+
+
+def _write_atomic(path: Path, data):
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(data, indent=1))
+    os.replace(tmp, path)
+
+
+def run_sweep(points, solve_point, folder, executor=None, workers=2, distance=None, log=print):
+    """Solve every point not yet solved; returns {key: result dict}.
+
+    ``points``: list of (key, args) with a unique string key; ``solve_point(args, seed)`` returns a
+    JSON-serialisable dict with at least 'success' (bool) and 'status'; ``seed`` is the result dict of
+    the nearest solved point (by ``distance(args_a, args_b)``) or None.  Exceptions inside a point are
+    caught and recorded as failures."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    if not points:
+        raise ValueError("the sweep has no points: give at least one (e.g. --sweep 60:240:10).")
+    keys = [k for k, _ in points]
+    if len(set(keys)) != len(keys):
+        raise ValueError("sweep point keys must be unique.")
+    args_of = dict(points)
+    results = {}
+    for k in keys:
+        r = load_point(folder, k)
+        if r is not None and r.get("success"):
+            results[k] = r
+    todo = [k for k in keys if k not in results]
+    if results:
+        log(f"resuming: {len(results)} of {len(keys)} points already solved, {len(todo)} to go")
+    own = executor is None
+    pool = executor or ProcessPoolExecutor(max_workers=workers)
+    t0 = time.perf_counter()
+    running = {}
+    done_count = len(results)
+
+    def nearest_solved(k):
+        if distance is None or not results:
+            return None
+        best = min((distance(args_of[k], args_of[j]), j) for j in results if results[j].get("success"))
+        return results[best[1]]
+
+    def order(pending):
+        if distance is None or not results:
+            return pending
+        return sorted(pending, key=lambda k: min(distance(args_of[k], args_of[j]) for j in results))
+
+    try:
+        pending = list(todo)
+        while pending or running:
+            # keep the pool busy, nearest-to-solved first (better seeds)
+            while pending and len(running) < max(workers, 1):
+                pending = order(pending)
+                k = pending.pop(0)
+                running[pool.submit(_guarded, solve_point, args_of[k], nearest_solved(k))] = k
+            finished, _ = wait(list(running), return_when=FIRST_COMPLETED)
+            for fut in finished:
+                k = running.pop(fut)
+                r = fut.result()
+                r["key"] = k
+                _write_atomic(point_file(folder, k), r)
+                done_count += 1
+                if r.get("success"):
+                    results[k] = r
+                else:
+                    results.setdefault(k, r)
+                log(f"  [{done_count:3d}/{len(keys)}] {k}: {'ok' if r.get('success') else 'FAILED'} "
+                    f"({r.get('status')}) {r.get('progress', '')}  {time.perf_counter() - t0:6.1f} s")
+    finally:
+        if own:
+            pool.shutdown()
+    return {k: results.get(k) or load_point(folder, k) for k in keys}
+
+
+def _guarded(solve_point, args, seed):
+    try:
+        return solve_point(args, seed)
+    except Exception as exc:  # one point must not stop the sweep
+        return {"success": False, "status": f"error: {exc!r}"}

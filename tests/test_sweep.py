@@ -1,0 +1,101 @@
+"""Sweeps: resume, failed points, seeding from neighbours, executors; the sprint sweep's input checks."""
+import json
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import pytest
+
+from problems.sprint import SprintSettings, mesh_split, pattern_of_phases, sort_events
+from problems.sprint_study import parse_sweep
+from problems.sweep import run_sweep
+
+
+def _points(n=5):
+    return [(f"p{i}", {"x": float(i)}) for i in range(n)]
+
+
+def _square(args, seed):
+    if args["x"] == 3:
+        return {"success": False, "status": "Infeasible_Problem_Detected"}
+    return {"success": True, "status": "Solve_Succeeded", "y": args["x"] ** 2,
+            "seed": None if seed is None else seed["key"]}
+
+
+def test_failed_point_is_reported_and_the_rest_continue(tmp_path):
+    with ThreadPoolExecutor(2) as ex:
+        res = run_sweep(_points(), _square, tmp_path, executor=ex, workers=2, log=lambda *a: None)
+    assert [res[f"p{i}"]["success"] for i in range(5)] == [True, True, True, False, True]
+    assert res["p3"]["status"] == "Infeasible_Problem_Detected"
+    assert json.loads((tmp_path / "p3.json").read_text())["success"] is False
+    assert res["p4"]["y"] == 16
+
+
+def test_resume_skips_solved_points_and_retries_failed(tmp_path):
+    calls = []
+
+    def counting(args, seed):
+        calls.append(args["x"])
+        return _square(args, seed)
+
+    with ThreadPoolExecutor(1) as ex:
+        run_sweep(_points(), counting, tmp_path, executor=ex, workers=1, log=lambda *a: None)
+        assert sorted(calls) == [0, 1, 2, 3, 4]
+        calls.clear()
+        run_sweep(_points(), counting, tmp_path, executor=ex, workers=1, log=lambda *a: None)
+    assert calls == [3.0]  # only the failed point is solved again
+
+
+def test_exception_in_a_point_is_a_failure_not_a_crash(tmp_path):
+    def boom(args, seed):
+        if args["x"] == 1:
+            raise RuntimeError("kaput")
+        return {"success": True, "status": "ok"}
+
+    with ThreadPoolExecutor(2) as ex:
+        res = run_sweep(_points(3), boom, tmp_path, executor=ex, workers=2, log=lambda *a: None)
+    assert not res["p1"]["success"] and "kaput" in res["p1"]["status"]
+    assert res["p0"]["success"] and res["p2"]["success"]
+
+
+def test_neighbours_seed_each_other(tmp_path):
+    (tmp_path / "p2.json").write_text(json.dumps({"success": True, "status": "ok", "key": "p2"}))
+    with ThreadPoolExecutor(1) as ex:
+        res = run_sweep(_points(5), _square, tmp_path, executor=ex, workers=1, log=lambda *a: None,
+                        distance=lambda a, b: abs(a["x"] - b["x"]))
+    assert res["p1"]["seed"] in ("p2", "p0") and res["p4"]["seed"] in ("p3", "p2")
+    assert res["p1"]["seed"] == "p2"  # nearest first from the solved anchor
+
+
+def test_empty_sweep_is_an_error(tmp_path):
+    with pytest.raises(ValueError, match="no points"):
+        run_sweep([], _square, tmp_path)
+
+
+@pytest.mark.parametrize("spec", ["", "  ", "240:60:10", "60:240:0", "a:b:c", "60,-5"])
+def test_bad_sweep_specification(spec):
+    with pytest.raises(ValueError, match="sweep|cadence"):
+        parse_sweep(spec)
+
+
+def test_sweep_specification():
+    assert parse_sweep("60:240:10") == list(np.arange(60, 241, 10.0))
+    assert parse_sweep("90,120") == [90.0, 120.0]
+
+
+@pytest.mark.parametrize("cadence", [0.0, -60.0, float("nan")])
+def test_sprint_cadence_must_be_positive(cadence):
+    with pytest.raises(ValueError, match="cadence"):
+        SprintSettings(cadence_rpm=cadence)
+
+
+def test_on_off_phase_patterns():
+    # muscle 0 on 0.1 -> 0.3, muscle 1 on 0.25 -> 0.05 (wraps)
+    ev = sort_events([(0.1, 0, 1), (0.3, 0, -1), (0.25, 1, 1), (0.05 + 1.0, 1, -1)], 1.0)
+    assert [e[0] for e in ev] == pytest.approx([0.05, 0.1, 0.25, 0.3])
+    pats = pattern_of_phases(ev, 2)
+    assert [list(p) for p in pats] == [[0, 0], [1, 0], [1, 1], [0, 1]]
+
+
+def test_mesh_split():
+    cnt = mesh_split([0.5, 0.01, 0.2, 0.29], 60)
+    assert cnt.sum() == 60 and cnt.min() >= 1 and cnt[0] > cnt[2] > cnt[1]
