@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test benchmark opensim-reference opensim-geometry clean
+.PHONY: run test sprint-sweep benchmark opensim-reference opensim-geometry clean
 
 $(STAMP): pyproject.toml
 	test -d $(VENV) || $(PYTHON) -m venv $(VENV)
@@ -15,6 +15,11 @@ $(STAMP): pyproject.toml
 run: $(STAMP)
 	$(BIN)/cyclingocp workloop --out results/martin_nichols
 	$(BIN)/cyclingocp demo --out results/demo
+	$(BIN)/cyclingocp sprint --sweep 120,150 --model standard --out results/van_soest
+
+# the full power-cadence study of van Soest & Casius (19 cadences x 2 models; long: see README)
+sprint-sweep: $(STAMP)
+	$(BIN)/cyclingocp sprint --sweep 60:240:10 --out results/van_soest_full
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

@@ -41,8 +41,10 @@ def main(argv=None):
     sp.add_argument("--sweep", default=None, help="cadences [rpm] as start:stop:step (e.g. 60:240:10) or a list "
                                                   "90,120,150; solves both models unless --no-activation-dynamics")
     sp.add_argument("--no-activation-dynamics", action="store_true",
-                    help="only the model without activation dynamics (gamma = c STIM)")
-    sp.add_argument("--both-models", action="store_true", help="with --cadence: solve both models")
+                    help="only the model without activation dynamics (gamma = c STIM); same as "
+                         "--model no_activation_dynamics")
+    sp.add_argument("--model", choices=["standard", "no_activation_dynamics", "both"], default=None,
+                    help="which model(s): default 'standard' for one cadence, 'both' for a sweep")
     sp.add_argument("--intervals", type=int, default=60, help="mesh intervals per cycle (default 60)")
     sp.add_argument("--workers", type=int, default=2, help="parallel processes (default 2)")
     sp.add_argument("--out", default="results/van_soest", help="output folder (default: results/van_soest); "
@@ -88,15 +90,14 @@ def main(argv=None):
         try:
             if args.sweep is not None:
                 cadences = parse_sweep(args.sweep)
-                models = ("no_activation_dynamics",) if args.no_activation_dynamics else \
-                    ("standard", "no_activation_dynamics")
             else:
                 c = 120.0 if args.cadence is None else args.cadence
                 if not c > 0:
                     raise ValueError(f"--cadence must be > 0 rpm, got {c:g}")
                 cadences = [c]
-                models = ("no_activation_dynamics",) if args.no_activation_dynamics else \
-                    (("standard", "no_activation_dynamics") if args.both_models else ("standard",))
+            choice = "no_activation_dynamics" if args.no_activation_dynamics else \
+                (args.model or ("both" if args.sweep is not None else "standard"))
+            models = ("standard", "no_activation_dynamics") if choice == "both" else (choice,)
             settings = SprintStudySettings(cadences_rpm=tuple(cadences), models=models, intervals=args.intervals,
                                            workers=args.workers)
         except ValueError as exc:

@@ -4,7 +4,8 @@ One leg, hip and trunk fixed, crank angular velocity prescribed, periodic over o
 The foot angle is the remaining degree of freedom (forward dynamics).  8 van Soest & Bobbert
 muscles with Hatze activation (or none).  Objective: mean power delivered to the crank.
 
-- ``free``: STIM_i(t) in [0, 1], piecewise constant per mesh interval (the upper bound);
+- ``free``: STIM_i(t) in [0, 1], piecewise constant per mesh interval; solved first on a uniform
+  mesh (it seeds on/off) and last on the on/off optimum's mesh, seeded by it (the upper bound);
 - ``on_off``: one onset and one offset per muscle.  The 16 switches, sorted, cut the cycle
   into phases with a constant on/off pattern whose durations are decision variables (SPEC 4.2);
   the order comes from the free-STIM solution, and when a phase collapses the two switches
@@ -46,7 +47,6 @@ class SprintSettings:
     legs: int = 2  # power reported for two legs (left-right symmetry), as in the paper
     power_scale_W: float = 500.0  # order of the objective, for scaling only
     swap_rounds: int = 1  # order updates after collapsed on/off phases
-    symbolic: str = "MX"  # see ocp.IpoptSolver
     reserve_weight: float = 1e-3  # [1/(N m)^2] penalty of the foot reserve moment in the first stage
     stim_regularisation: float = 1e-3  # weight (x power scale) of the quadratic STIM cost of free STIM
 
@@ -74,11 +74,16 @@ class IsokineticSprint:
         self.n = len(self.model.names)
         self.period = s.period
         self.omega = s.crank_speed
-        self.solver = IpoptSolver(tol=s.tol, max_iter=s.max_iter, symbolic=s.symbolic)
-        # on/off starts at the free optimum: a small monotone barrier and no push away from the
+        # fixed-time free-STIM problems as one SX graph (fast evaluation; from the reference guess the
+        # MX form of the same NLP ran into 2000 iterations where SX converged in ~100); the on/off
+        # problems, whose free phase durations couple every node, as MX (cheap to build)
+        self.solver = IpoptSolver(tol=s.tol, max_iter=s.max_iter, symbolic="SX")
+        # solves that start at an optimum: a small monotone barrier and no push away from the
         # bounds keep IPOPT there (the adaptive update jumped to mu ~ 0.5 and lost it)
-        self.seeded_solver = IpoptSolver(tol=s.tol, max_iter=s.max_iter, symbolic=s.symbolic, mu_strategy="monotone",
-                                         options={"mu_init": 1e-5, "bound_push": 1e-9, "bound_frac": 1e-9})
+        seeded = dict(tol=s.tol, max_iter=s.max_iter, mu_strategy="monotone",
+                      options={"mu_init": 1e-5, "bound_push": 1e-9, "bound_frac": 1e-9})
+        self.seeded_solver = IpoptSolver(symbolic="MX", **seeded)
+        self.seeded_free_solver = IpoptSolver(symbolic="SX", **seeded)
         self._functions = self._build_functions()
 
     # ------------------------------------------------------------------ model as CasADi Functions
@@ -235,6 +240,34 @@ class IsokineticSprint:
         ocp.sprint_phase_guess = (t0 + np.concatenate([[0.0], np.cumsum(d_guess)[:-1]]), d_guess)
         return ocp
 
+    def build_free_bound(self, on_off: "SprintSolution"):
+        """Free STIM on the mesh of an on/off optimum (its phases, fixed), without the STIM cost:
+        the on/off optimum is a feasible point of this problem, so its optimum seeded by it is an
+        upper bound of the on/off power (a free-STIM solve on a uniform mesh is not: the switches
+        fall between its mesh points)."""
+        sol, P = on_off.solution, self.period
+        ocp = OptimalControlProblem(f"sprint_free_bound_{self.settings.cadence_rpm:g}rpm", start_time=sol.start_time)
+        patterns = pattern_of_phases(on_off.ocp.sprint_events, self.n)
+        total, starts, durs = 0, [], []
+        for k, ps in enumerate(sol.phases):
+            if ps.duration <= 1e-9 * P:  # collapsed phase: nothing to control
+                continue
+            ph = ocp.add_phase(ps.duration, ps.phase.intervals, self.settings.scheme, name=f"p{k}")
+            stim = ph.control("stim", 0.0, 1.0, size=self.n, piecewise_constant=True, guess=np.asarray(patterns[k]))
+            total = total + ph.integral(self._declare(ph, stim))
+            starts.append(ps.start_time)
+            durs.append(ps.duration)
+        ocp.periodic()
+        ocp.sprint_power = total / P
+        ocp.maximize(ocp.sprint_power, scale=self.settings.power_scale_W)
+        ocp.sprint_phase_guess = (np.array(starts), np.array(durs))
+        return ocp
+
+    def solve_free_bound(self, on_off: "SprintSolution"):
+        ocp = self.build_free_bound(on_off)
+        return self._solve("free", ocp, guess=_CycleGuess(on_off.solution, ocp.sprint_phase_guess, self.period),
+                           solver=self.seeded_solver)
+
     # ------------------------------------------------------------------ initial guess
     def reference_guess(self, pattern_deg=None, cycles=3):
         """Consistent states for a plausible pattern: the foot follows the reference profile and each
@@ -313,8 +346,7 @@ class IsokineticSprint:
             seed = sibling.solve_free(intervals=intervals)
             if not seed.success:
                 return seed
-            out = self._solve("free", self.build_free(intervals=intervals), guess=seed.solution,
-                              solver=self.seeded_solver)
+            out = self._solve("free", self.build_free(intervals=intervals), guess=seed.solution)
             out.stages = seed.stages + [seed.summary()]
             return out
         stage1 = self._solve("free", self.build_free(self.reference_guess(), intervals=intervals,
@@ -362,8 +394,13 @@ class IsokineticSprint:
         """Free STIM (upper bound) then on/off seeded by it.  Failed solves are marked, never dropped."""
         free = self.solve_free(guess=guess.get("free") if isinstance(guess, dict) else guess)
         if not free.success:
-            return {"free": free, "on_off": free.failed_copy("on_off")}
-        return {"free": free, "on_off": self.solve_on_off(free)}
+            return {"free": free, "on_off": free.failed_copy("on_off"), "free_uniform_mesh": free}
+        on_off = self.solve_on_off(free)
+        if not on_off.success:
+            return {"free": free, "on_off": on_off, "free_uniform_mesh": free}
+        bound = self.solve_free_bound(on_off)
+        return {"free": bound if bound.success else free, "on_off": on_off, "free_uniform_mesh": free,
+                "free_bound": bound}
 
 
 # ---------------------------------------------------------------------- helpers

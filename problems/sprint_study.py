@@ -53,6 +53,9 @@ class SprintStudySettings:
     models: tuple = ("standard", "no_activation_dynamics")
     intervals: int = 60
     workers: int = 2
+    # seed each free-STIM solve with the nearest solved cadence instead of the reference guess;
+    # off by default: seeded solves at 90 and 180 rpm did not converge within 8 min (see README)
+    seed_from_neighbours: bool = False
 
     def __post_init__(self):
         unknown = [m for m in self.models if m not in MODELS]
@@ -91,7 +94,7 @@ def solve_point(args, seed=None):
     free = None
     if seed is not None and seed.get("success") and seed.get("model") == args["model"]:
         guess = _guess_from_point(seed, prob.period)
-        free = prob._solve("free", prob.build_free(guess), solver=prob.seeded_solver)
+        free = prob._solve("free", prob.build_free(guess), solver=prob.seeded_free_solver)
         if not free.success:
             free = None
     if free is None:
@@ -102,11 +105,17 @@ def solve_point(args, seed=None):
         out.update(success=False, status=f"free STIM: {free.status}", time_s=time.perf_counter() - t0)
         return out
     on_off = prob.solve_on_off(free)
-    out.update({"free_power_W": free.mean_power_legs, "on_off_status": on_off.status,
+    out.update({"free_uniform_mesh_power_W": free.mean_power_legs, "on_off_status": on_off.status,
                 "order_updates": on_off.order_history})
     if not on_off.success:
         out.update(success=False, status=f"on/off: {on_off.status}", time_s=time.perf_counter() - t0)
         return out
+    bound = prob.solve_free_bound(on_off)
+    out.update({"free_bound_status": bound.status, "free_bound_solve_s": bound.solve_time})
+    if not bound.success:
+        out.update(success=False, status=f"free-STIM bound: {bound.status}", time_s=time.perf_counter() - t0)
+        return out
+    out["free_power_W"] = bound.mean_power_legs
     tr = on_off.trajectory(361)
     names = prob.model.names
     s = (tr.time_s.to_numpy() - tr.time_s.iloc[0]) / prob.period
@@ -138,8 +147,10 @@ def solve_point(args, seed=None):
 
 def run_study(settings: SprintStudySettings, out="results/van_soest", executor=None, log=print):
     out = Path(out)
+    # the first points to start are those nearest 120 rpm (solved from the reference guess); the
+    # rest follow outwards, each seeded by its nearest solved neighbour
     points = [(point_key(m, c), {"model": m, "cadence_rpm": float(c), "intervals": settings.intervals})
-              for m in settings.models for c in settings.cadences_rpm]
+              for m in settings.models for c in sorted(settings.cadences_rpm, key=lambda c: abs(c - 120.0))]
     log(f"sprint study: {len(points)} point(s) ({', '.join(settings.models)}; "
         f"{', '.join(f'{c:g}' for c in settings.cadences_rpm)} rpm), {settings.workers} worker(s)")
     t0 = time.perf_counter()
@@ -148,7 +159,7 @@ def run_study(settings: SprintStudySettings, out="results/van_soest", executor=N
         return abs(a["cadence_rpm"] - b["cadence_rpm"]) + (0 if a["model"] == b["model"] else 1e6)
 
     results = run_sweep(points, solve_point, out / "points", executor=executor, workers=settings.workers,
-                        distance=distance, log=log)
+                        distance=distance if settings.seed_from_neighbours else None, log=log)
     summary = write_outputs(results, settings, out, time.perf_counter() - t0)
     log(f"wrote {out}/: " + "; ".join(f"{m}: optimum {v['optimal_cadence_rpm']:g} rpm, {v['max_power_W']:.0f} W"
                                        for m, v in summary["models"].items() if v.get("optimal_cadence_rpm")))

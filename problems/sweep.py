@@ -5,8 +5,8 @@
   ``dask.distributed`` client gives (``client.get_executor()``), for clusters;
 - re-running skips points whose file says they succeeded, and retries the others;
 - a point that fails (IPOPT status or exception) is written with its status; the rest go on;
-- points are submitted nearest-first from anchors, so each can be seeded with the closest
-  point already solved (``seed`` argument of the solve function).
+- with a ``distance``, the first point (the anchor) is solved alone and the others follow
+  nearest-first, each seeded with the closest point already solved (``seed`` argument).
 
 Example (dask; not a dependency of this package)::
 
@@ -87,7 +87,9 @@ def run_sweep(points, solve_point, folder, executor=None, workers=2, distance=No
         pending = list(todo)
         while pending or running:
             # keep the pool busy, nearest-to-solved first (better seeds)
-            while pending and len(running) < max(workers, 1):
+            # with a distance, the first point (the anchor) runs alone: the others wait for a seed
+            limit = 1 if distance is not None and not results else max(workers, 1)
+            while pending and len(running) < limit:
                 pending = order(pending)
                 k = pending.pop(0)
                 running[pool.submit(_guarded, solve_point, args_of[k], nearest_solved(k))] = k

@@ -27,6 +27,13 @@ from .pedalling_dynamics import LegSegments, PlanarLeg, SprintBike
 DATA = Path(__file__).parent / "data"
 MUSCLES_FILE = DATA / "vansoest2000_muscles.csv"
 REGRESSION_FILE = DATA / "vansoest_bobbert_jumping_model.csv"
+CONSTANTS_FILE = DATA / "vansoest2000_constants.csv"
+
+
+def seat_height_factor(path=CONSTANTS_FILE) -> float:
+    """Seat height / trochanteric height of van Soest & Casius (0.96, after Price and Donne)."""
+    t = pd.read_csv(path, comment="#").set_index("name")
+    return float(t.loc["seat_height_factor", "value"])
 MUSCLE_ORDER = ("GLU", "HAM", "RF", "VAS", "GAS", "SOL", "TA", "ILI")
 JOINTS = ("ankle", "knee", "hip")
 
@@ -126,7 +133,7 @@ def build_model(segments: LegSegments | None = None, bike: SprintBike | None = N
                 passive_joint_moments=False):
     """The model with our defaults: Table 1 segments, saddle by the 0.96 rule, Table 2 muscles."""
     segments = segments or LegSegments.from_csv()
-    bike = bike or SprintBike.from_seat_height(segments)
+    bike = bike or SprintBike.from_seat_height(segments, seat_height_factor=seat_height_factor())
     table = muscle_table if muscle_table is not None else load_muscle_table()
     unknown = [m for m in MUSCLE_ORDER if m not in table.index]
     if unknown:

@@ -12,7 +12,7 @@ from problems.cli import main
 def test_help_lists_the_studies(capsys):
     assert main([]) == 0
     out = capsys.readouterr().out
-    assert "workloop" in out and "demo" in out and "emg" in out
+    assert "workloop" in out and "demo" in out and "emg" in out and "sprint" in out
 
 
 def test_workloop_on_a_kinematics_file(tmp_path):
@@ -33,6 +33,9 @@ def test_workloop_on_a_kinematics_file(tmp_path):
     (["workloop", "--cadence", "0"], "cadence must be > 0"),
     (["workloop", "--muscles", "VL,quadriceps"], "unknown muscle"),
     (["workloop", "--tau-act", "-5"], "must be > 0 ms"),
+    (["sprint", "--cadence", "0"], "cadence must be > 0"),
+    (["sprint", "--sweep", ""], "empty sweep"),
+    (["sprint", "--sweep", "240:60:10"], "cannot read sweep"),
 ])
 def test_bad_arguments_exit_with_a_message(args, message, capsys, tmp_path):
     with pytest.raises(SystemExit) as exc:

@@ -1,0 +1,66 @@
+"""Isokinetic sprint pedalling (van Soest & Casius 2000) at 120 rpm: SPEC 5 properties of the optimum."""
+import numpy as np
+import pytest
+
+from problems.sprint import IsokineticSprint, SprintSettings
+
+
+@pytest.fixture(scope="module")
+def solved():
+    prob = IsokineticSprint(SprintSettings(cadence_rpm=120.0))
+    res = prob.solve()
+    assert res["free"].success, res["free"].status
+    assert res["on_off"].success, res["on_off"].status
+    return prob, res
+
+
+def test_on_off_power_at_most_free_power(solved):
+    _, res = solved
+    assert res["on_off"].mean_power <= res["free"].mean_power * (1 + 1e-6)
+    assert res["on_off"].mean_power > 0.9 * res["free"].mean_power  # bang-bang is near the bound
+
+
+def test_resimulation_reproduces_mean_power(solved):
+    """Hard on/off switches on the exact (unsmoothed) model, scipy Radau: within 0.5 %."""
+    _, res = solved
+    for kind in ("on_off", "free_uniform_mesh"):
+        p = res[kind].resimulate()
+        assert p == pytest.approx(res[kind].mean_power, rel=5e-3), kind
+
+
+def test_energy_bookkeeping_closes(solved):
+    """Muscle work + passive work = crank work + change of segment energy over the cycle."""
+    _, res = solved
+    for kind in ("on_off", "free"):
+        b = res[kind].energy_balance()
+        assert abs(b["imbalance_J"]) < 1e-3 * b["muscle_work_J"], (kind, b)
+        assert abs(b["segment_energy_change_J"]) < 1e-6 * b["muscle_work_J"]  # periodic
+        assert b["worst_power_residual_W"] < 1e-6 * np.abs(b["crank_work_J"])
+
+
+def test_on_off_is_one_interval_per_muscle(solved):
+    prob, res = solved
+    ang = res["on_off"].on_off_angles()
+    assert set(ang) == set(prob.model.names)
+    for on, off in ang.values():
+        assert 0 <= on < 360 and 0 <= off < 360
+    # extensors work in the downstroke: VAS and GLU are on at some point in 0..90 deg
+    tr = res["on_off"].trajectory(361)
+    down = (tr.crank_deg > 0) & (tr.crank_deg < 90)
+    assert tr.VAS_stim[down].max() == 1 and tr.GLU_stim[down].max() == 1
+
+
+def test_failed_solve_is_never_an_optimum():
+    prob = IsokineticSprint(SprintSettings(cadence_rpm=120.0, max_iter=3))
+    free = prob.solve_free()
+    assert not free.success
+    with pytest.raises(Exception, match="failed"):
+        free.mean_power
+
+
+@pytest.mark.slow
+def test_mesh_doubling(solved):
+    prob, res = solved
+    fine = IsokineticSprint(SprintSettings(cadence_rpm=120.0, intervals=120)).solve()
+    assert fine["on_off"].success
+    assert fine["on_off"].mean_power == pytest.approx(res["on_off"].mean_power, rel=5e-3)
