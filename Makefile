@@ -15,7 +15,7 @@ $(STAMP): pyproject.toml
 run: $(STAMP)
 	$(BIN)/cyclingocp workloop --out results/martin_nichols
 	$(BIN)/cyclingocp demo --out results/demo
-	$(BIN)/cyclingocp sprint --sweep 120,150 --model standard --out results/van_soest
+	$(BIN)/cyclingocp sprint --cadence 120 --out results/van_soest
 
 # the full power-cadence study of van Soest & Casius (19 cadences x 2 models; long: see README)
 sprint-sweep: $(STAMP)
