@@ -467,9 +467,6 @@ class _PhaseWindow:
 
     def interpolate(self, name, times):
         t = np.asarray(times, float)
-        for ps in self._sol.phases:
-            if name not in ps.names:
-                raise KeyError(name)
         # wrap into the solved cycle; each time goes to the phase that contains it
         t0 = self._sol.start_time
         tt = t0 + np.mod(t - t0, self._P)

@@ -16,7 +16,18 @@ def _crank_axis(ax):
     ax.set_xlim(0, 360)
     ax.set_xticks(range(0, 361, 90))
     ax.set_xlabel("crank angle [deg] (0 = top dead centre)")
+
+
+def _save(fig, ax, path, xlabel=None, ylabel=None):
+    if xlabel:
+        ax.set_xlabel(xlabel)
+    if ylabel:
+        ax.set_ylabel(ylabel)
     ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
 
 
 def make_figures(results, table, summary, settings, out: Path):
@@ -33,13 +44,7 @@ def make_figures(results, table, summary, settings, out: Path):
         opt = summary["models"][m]
         if opt.get("optimal_cadence_rpm"):
             ax.plot(opt["optimal_cadence_rpm"], opt["max_power_W"], "k*", ms=12)
-    ax.set_xlabel("cadence [rpm]")
-    ax.set_ylabel("mean crank power, two legs [W]")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out / "power_cadence.png", dpi=120)
-    plt.close(fig)
+    _save(fig, ax, out / "power_cadence.png", "cadence [rpm]", "mean crank power, two legs [W]")
     # vasti on/off vs cadence
     fig, ax = plt.subplots(figsize=(6, 4))
     for m in settings.models:
@@ -49,13 +54,7 @@ def make_figures(results, table, summary, settings, out: Path):
         on = np.unwrap(np.radians(t.vasti_on_deg.astype(float)))
         ax.plot(t.cadence_rpm, np.degrees(on), "o-", label=f"VAS on, {LABELS[m]}")
         ax.plot(t.cadence_rpm, t.vasti_off_deg, "s--", color=ax.lines[-1].get_color(), label=f"VAS off, {LABELS[m]}")
-    ax.set_xlabel("cadence [rpm]")
-    ax.set_ylabel("crank angle [deg]")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out / "vasti_on_off_vs_cadence.png", dpi=120)
-    plt.close(fig)
+    _save(fig, ax, out / "vasti_on_off_vs_cadence.png", "cadence [rpm]", "crank angle [deg]")
     # vasti CE velocity at each model's optimal cadence
     fig, ax = plt.subplots(figsize=(6, 4))
     v_opt = summary["vasti_ce_velocity_of_max_power_lopt_s"]
@@ -68,12 +67,8 @@ def make_figures(results, table, summary, settings, out: Path):
         tr = r["trajectory"]
         ax.plot(tr["crank_deg"], tr["VAS_ce_velocity_lopt_s"], ".", ms=2, label=f"{LABELS[m]} ({c:g} rpm)")
     ax.axhline(v_opt, color="k", ls="--", label=f"velocity of maximal CE power ({v_opt:.2f} l_opt/s)")
-    ax.set_ylabel("VAS contractile-element velocity [l_opt/s] (shortening < 0)")
     _crank_axis(ax)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out / "vasti_ce_velocity.png", dpi=120)
-    plt.close(fig)
+    _save(fig, ax, out / "vasti_ce_velocity.png", ylabel="VAS contractile-element velocity [l_opt/s] (shortening < 0)")
     # pedal forces at 120 rpm
     fig, ax = plt.subplots(figsize=(6, 4))
     for m in settings.models:
@@ -83,9 +78,5 @@ def make_figures(results, table, summary, settings, out: Path):
         tr = r["trajectory"]
         ax.plot(tr["crank_deg"], tr["tangential_force_N"], ".", ms=2, label=f"tangential, {LABELS[m]}")
         ax.plot(tr["crank_deg"], tr["radial_force_N"], ".", ms=2, label=f"radial (outward +), {LABELS[m]}")
-    ax.set_ylabel("pedal force, one leg [N]")
     _crank_axis(ax)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out / "pedal_forces_120rpm.png", dpi=120)
-    plt.close(fig)
+    _save(fig, ax, out / "pedal_forces_120rpm.png", ylabel="pedal force, one leg [N]")
