@@ -54,7 +54,7 @@ class SprintStudySettings:
     intervals: int = 60
     workers: int = 2
     # seed each free-STIM solve with the nearest solved cadence instead of the reference guess;
-    # off by default: seeded solves at 90 and 180 rpm did not converge within 8 min (see README)
+    # off by default: 150 rpm seeded by 120 converged, 90 and 180 seeded by neighbours did not in 8 min
     seed_from_neighbours: bool = False
 
     def __post_init__(self):
