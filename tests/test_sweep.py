@@ -99,3 +99,21 @@ def test_on_off_phase_patterns():
 def test_mesh_split():
     cnt = mesh_split([0.5, 0.01, 0.2, 0.29], 60)
     assert cnt.sum() == 60 and cnt.min() >= 1 and cnt[0] > cnt[2] > cnt[1]
+
+
+def test_sprint_outputs_from_a_stored_point(tmp_path):
+    """The study's tables and figures from the committed 120 rpm point (no solve)."""
+    from pathlib import Path
+
+    from problems.sprint_study import SprintStudySettings, write_outputs
+
+    point = Path(__file__).parent.parent / "results" / "van_soest" / "points" / "standard_120rpm.json"
+    r = json.loads(point.read_text())
+    settings = SprintStudySettings(cadences_rpm=(120.0,), models=("standard",))
+    summary = write_outputs({"standard_120rpm": r}, settings, tmp_path, 0.0)
+    assert summary["models"]["standard"]["max_power_W"] == r["on_off_power_W"]
+    assert r["on_off_power_W"] <= r["free_power_W"]
+    for f in ("power_cadence.csv", "power_cadence.png", "stim_120rpm.csv", "vasti_on_off_vs_cadence.png",
+              "vasti_ce_velocity.png", "pedal_forces_120rpm.png", "summary.json"):
+        assert (tmp_path / f).stat().st_size > 0, f
+    assert summary["vasti_ce_velocity_of_max_power_lopt_s"] < 0
