@@ -276,8 +276,8 @@ class IsokineticSprint:
         P, n, mus = self.period, self.n, self.model.muscles
         on = np.array([pattern_deg[m] for m in self.model.names], float) / 360.0 * P
         stim_of = lambda t: np.array([_on(t, a, b, P) for a, b in on])  # noqa: E731
-        F = self._functions
         lopt = mus.optimal_fiber_length
+        pedal, lengths = self.model.leg.bike.pedal, self.model.mtc_lengths
 
         def foot(t):
             return reference_foot_angle(self.omega * t)
@@ -285,14 +285,12 @@ class IsokineticSprint:
         def foot_rate(t, h=1e-5):
             return (foot(t + h) - foot(t - h)) / (2 * h)
 
-        lmt_fun = F["outputs"]
         hatze = mus.activation_dynamics
 
         def rhs(t, x):
             lce_m, gr = x[:n], x[n:]
             g_eff = gr if self.settings.activation_dynamics else stim_of(t)
-            out = lmt_fun(t, foot(t), foot_rate(t), lce_m / lopt, np.zeros(n), g_eff)
-            lmt = np.array(out[8]).ravel()
+            lmt = np.array(lengths(np.append(pedal(self.omega * t), foot(t)))).ravel()
             qa = hatze.active_state(hatze.c * g_eff, lce_m / lopt)
             f_ce = mus.see_force(lmt - lce_m) - mus.pee_force(lce_m)
             vce = mus.ce_velocity(qa, lce_m / lopt, f_ce) * lopt
@@ -331,12 +329,9 @@ class IsokineticSprint:
         sol = (solver or self.solver).solve(ocp, guess=guess)
         return SprintSolution(kind, self, ocp, sol, time.perf_counter() - t0)
 
-    def solve_free(self, guess=None, intervals=None):
-        """Free STIM, seeded by ``guess`` (a previous SprintSolution, e.g. a neighbouring cadence) or
-        by the reference pattern's consistent states."""
-        if isinstance(guess, SprintSolution):
-            ocp = self.build_free(intervals=intervals)
-            return self._solve("free", ocp, guess=_rescaled(guess.solution, self.period))
+    def solve_free(self, intervals=None):
+        """Free STIM from the reference pattern's consistent states (a reserve-moment stage, then
+        without it).  Sweeps seed from a neighbouring cadence instead: problems.sprint_study."""
         if not self.settings.activation_dynamics:
             # homotopy: the model with activation dynamics is solved first and seeds this one
             # (from the reference guess directly IPOPT ended in restoration)
@@ -390,9 +385,10 @@ class IsokineticSprint:
         best.order_history = history
         return best
 
-    def solve(self, guess=None):
-        """Free STIM (upper bound) then on/off seeded by it.  Failed solves are marked, never dropped."""
-        free = self.solve_free(guess=guess.get("free") if isinstance(guess, dict) else guess)
+    def solve(self):
+        """Free STIM, on/off seeded by it, then the free-STIM bound on the on/off mesh.  Failed
+        solves are marked, never dropped."""
+        free = self.solve_free()
         if not free.success:
             return {"free": free, "on_off": free.failed_copy("on_off"), "free_uniform_mesh": free}
         on_off = self.solve_on_off(free)
@@ -444,11 +440,6 @@ def mesh_split(durations, total):
     return cnt
 
 
-def _rescaled(solution, period):
-    """A solution of another cadence as a guess: its phase times scaled to this period."""
-    return _TimeScaled(solution, period / (solution.end_time - solution.start_time))
-
-
 class _CycleGuess:
     """A one-cycle solution seen through another phase split (start times, durations) of the cycle."""
 
@@ -480,31 +471,6 @@ class _PhaseWindow:
                 out = np.zeros((v.shape[0], len(tt)))
             out[:, sel] = v
         return out[0] if out.shape[0] == 1 else out
-
-
-class _TimeScaled:
-    """Wraps a Solution so the transcription's guess resampling sees phases stretched in time."""
-
-    def __init__(self, sol, factor):
-        self._sol, self._f = sol, factor
-        self.start_time = sol.start_time * factor
-        self.phases = [_PhaseScaled(p, factor) for p in sol.phases]
-        self.parameters = {}
-
-
-class _PhaseScaled:
-    def __init__(self, ps, f):
-        self._ps, self._f = ps, f
-        self.start_time, self.duration = ps.start_time * f, ps.duration * f
-        self.names = ps.names
-
-    def interpolate(self, name, times):
-        vals = self._ps.interpolate(name, np.asarray(times) / self._f)
-        if name == "foot_velocity":
-            return vals / self._f
-        if name == "v_ce":
-            return vals / self._f
-        return vals
 
 
 class SprintSolution:
