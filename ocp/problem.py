@@ -10,7 +10,7 @@ A problem is built step by step::
     ocp.minimize(ph.duration)
 
 Expressions are CasADi SX in the symbols returned by ``state``/``control``/``algebraic``/
-``parameter``/``constant``, the phase time ``ph.time``, and the boundary placeholders
+``parameter``/``constant``/``signal``, the phase time ``ph.time``, and the boundary placeholders
 ``ph.initial(x)``, ``ph.final(x)``, ``ph.duration``, ``ph.start_time`` and ``ph.integral(expr)``.
 """
 from __future__ import annotations
@@ -63,6 +63,28 @@ class Variable:
     @property
     def size(self):
         return self.symbol.numel()
+
+
+@dataclass
+class Signal:
+    """A known function of time sampled at the control nodes at solve time."""
+
+    name: str
+    symbol: Any
+    function: Any
+
+    @property
+    def size(self):
+        return self.symbol.numel()
+
+    def values(self, times):
+        t = np.asarray(times, float)
+        vals = np.asarray(self.function(t), float)
+        if vals.size != self.size * t.size or not np.all(np.isfinite(vals)):
+            raise ValueError(f"signal '{self.name}': function(t) must give {self.size} finite value(s) per time "
+                             f"for {t.size} times, got shape {vals.shape}"
+                             f"{'' if np.all(np.isfinite(vals)) else ' with NaN/inf'}.")
+        return vals.reshape(self.size, t.size)
 
 
 def _vec(value, n, what):
@@ -126,6 +148,7 @@ class Phase:
         self.path_constraints: list = []
         self.integrals: list = []  # (placeholder, integrand)
         self.boundary_placeholders: list = []  # (placeholder, symbol index, 'initial'|'final')
+        self.signals: list[Signal] = []
 
     # ---------------------------------------------------------------- declarations
     def _add(self, kind, name, size, lower, upper, scale, guess, initial=None, final=None):
@@ -163,6 +186,39 @@ class Phase:
     def algebraic(self, name, lower=-np.inf, upper=np.inf, *, size=1, scale=1.0, guess=None):
         """A variable at the control nodes fixed by path constraints (e.g. fibre velocity)."""
         return self._add("algebraic", name, size, lower, upper, scale, guess)
+
+    def signal(self, name, function, *, size=1):
+        """A known input of time, e.g. a prescribed muscle-tendon length: ``function(t)`` (t an array
+        of times [s], returns shape (n,) or (size, n)) is sampled at the control nodes when the
+        problem is solved, so :meth:`set_signal` changes it without rebuilding the NLP.  Needs
+        fixed node times: this phase and all before it of fixed duration, a fixed start time."""
+        if any(v.name == name for v in self.variables) or any(g.name == name for g in self.signals):
+            raise ValueError(f"phase '{self.name}': a variable or signal named '{name}' already exists.")
+        if not callable(function):
+            raise TypeError(f"signal '{name}': function must be callable as function(times).")
+        sig = Signal(name, ca.SX.sym(name, size), function)
+        self.signals.append(sig)
+        return sig.symbol
+
+    def set_signal(self, name, function):
+        for g in self.signals:
+            if g.name == name:
+                g.function = function
+                return
+        raise KeyError(f"phase '{self.name}' has no signal '{name}'; it has {[g.name for g in self.signals]}.")
+
+    def set_bounds(self, name, lower=None, upper=None):
+        """New bounds for a variable; a built NLP takes them at the next solve (no rebuild)."""
+        v = self.variable(name)
+        lo = v.lower if lower is None else _vec(lower, v.size, f"{name} lower")
+        hi = v.upper if upper is None else _vec(upper, v.size, f"{name} upper")
+        if np.any(lo > hi):
+            raise ValueError(f"{name}: lower bound exceeds upper bound.")
+        v.lower, v.upper = lo, hi
+
+    def set_guess(self, name, guess):
+        """A new initial guess for a variable: a value, an array over its nodes or a function of time."""
+        self.variable(name).guess = guess
 
     def of_kind(self, kind):
         return [v for v in self.variables if v.kind == kind]
@@ -221,6 +277,9 @@ class Phase:
         return self._boundary(state, "final")
 
     # ---------------------------------------------------------------- helpers
+    def signal_symbols(self):
+        return ca.vertcat(*[g.symbol for g in self.signals]) if self.signals else ca.SX(0, 1)
+
     def symbols(self, kind):
         vs = self.of_kind(kind)
         return ca.vertcat(*[v.symbol for v in vs]) if vs else ca.SX(0, 1)

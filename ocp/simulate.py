@@ -32,20 +32,23 @@ def resimulate(solution, rhs=None, x0=None, rtol=1e-10, atol=1e-10, method="DOP8
             if ph.of_kind("algebraic"):
                 raise ValueError(f"phase '{ph.name}' has algebraic variables: pass rhs(t, x, phase_solution).")
             ocp = solution.problem
+            signals = solution._signals[ph.index]
             f = ca.Function("f", [ph.time, ph.symbols("state"), ph.symbols("control"),
                                   ca.vertcat(*[p.symbol for p in ocp.parameters]) if ocp.parameters else ca.SX(0, 1),
-                                  ca.vertcat(*[c.symbol for c in ocp.constants]) if ocp.constants else ca.SX(0, 1)],
+                                  ca.vertcat(*[c.symbol for c in ocp.constants]) if ocp.constants else ca.SX(0, 1),
+                                  ca.vertcat(*[g.symbol for g in signals]) if signals else ca.SX(0, 1)],
                             [ph.state_rates()])
             pvals = np.concatenate([solution.parameters[p.name] for p in ocp.parameters]) if ocp.parameters \
                 else np.zeros(0)
-            cvals = np.concatenate([np.asarray(c.guess, float) for c in ocp.constants]) if ocp.constants \
+            cvals = np.concatenate([solution.constants[c.name] for c in ocp.constants]) if ocp.constants \
                 else np.zeros(0)
             controls = ph.of_kind("control")
 
-            def fun(t, x, ps=ps, f=f, controls=controls, pvals=pvals, cvals=cvals):
+            def fun(t, x, ps=ps, f=f, controls=controls, pvals=pvals, cvals=cvals, signals=signals):
                 u = np.concatenate([np.atleast_1d(ps.interpolate(v.name, t)).ravel() for v in controls]) \
                     if controls else np.zeros(0)
-                return np.array(f(t, x, u, pvals, cvals)).ravel()
+                s = np.concatenate([g.values([t]).ravel() for g in signals]) if signals else np.zeros(0)
+                return np.array(f(t, x, u, pvals, cvals, s)).ravel()
         else:
             def fun(t, x, ps=ps):
                 return np.asarray(rhs(t, x, ps), float).ravel()

@@ -5,6 +5,8 @@ status) until the caller explicitly calls :meth:`Solution.unseal` to inspect it.
 """
 from __future__ import annotations
 
+from dataclasses import replace
+
 import casadi as ca
 import numpy as np
 import pandas as pd
@@ -113,6 +115,8 @@ class PhaseSolution:
         ocp = self._owner.problem
         syms = [ph.time] + [v.symbol for v in ph.variables]
         syms += [p.symbol for p in ocp.parameters] + [c.symbol for c in ocp.constants]
+        signals = self._owner._signals[ph.index]
+        syms += [g.symbol for g in signals]
         expr = as_sx(expr)
         f = ca.Function("sample", syms, [ca.vec(expr)])
         args = [t[None, :]]
@@ -120,8 +124,11 @@ class PhaseSolution:
             args.append(np.atleast_2d(self.interpolate(v.name, t)).reshape(v.size, len(t)))
         for p in ocp.parameters:
             args.append(np.repeat(self._owner.parameters[p.name][:, None], len(t), 1))
+        constants = self._owner.constants
         for c in ocp.constants:
-            args.append(np.repeat(np.asarray(c.guess, float)[:, None], len(t), 1))
+            args.append(np.repeat(constants[c.name][:, None], len(t), 1))
+        for g in signals:
+            args.append(g.values(t))
         fm = f.map(len(t))
         val = np.array(fm(*args))
         return t, (val[0] if val.shape[0] == 1 else val)
@@ -157,6 +164,9 @@ class Solution:
         self._w = np.asarray(w, float).ravel()
         self._transcription = transcription
         self._constants = constants_value
+        # what the solve saw, kept so that later changes to the problem do not alter this solution
+        self.constants = transcription.constants_of(constants_value)
+        self._signals = {ph.index: [replace(g) for g in ph.signals] for ph in problem.phases}
         t0, durations, params, phases = transcription.unpack(self._w)
         self.start_time = t0
         self.durations = durations

@@ -56,7 +56,8 @@ class IpoptSolver:
         w0 = tr.initial_guess(guess)
         consts = tr.constant_values()
         t = time.perf_counter()
-        res = solver(x0=w0, lbx=tr.lbw, ubx=tr.ubw, lbg=tr.lbg, ubg=tr.ubg, p=consts)
+        lbw, ubw = tr.bounds()
+        res = solver(x0=w0, lbx=lbw, ubx=ubw, lbg=tr.lbg, ubg=tr.ubg, p=consts)
         stats = dict(solver.stats())
         stats.setdefault("t_wall_total", time.perf_counter() - t)
         stats["build_time_s"] = build_time

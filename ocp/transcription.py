@@ -46,26 +46,43 @@ class Transcription:
         for ph in ocp.phases:
             ph.check()
         self.ocp = ocp
-        self._w, self._lbw, self._ubw = [], [], []
+        self._w, self._bound_blocks = [], []
         self._g, self._lbg, self._ubg = [], [], []
         self._offset = 0
         self.layouts: list[PhaseLayout] = []
         self._build()
 
     # ------------------------------------------------------------------ variables
-    def _new_block(self, name, rows, cols, lower, upper, scale):
+    def _new_block(self, name, rows, cols, bounds, scale):
+        """A (rows x cols) block of decision variables; ``bounds()`` gives its (lower, upper) in
+        physical units, called anew at every solve so that changed bounds need no rebuild."""
         sym = self.X.sym(name, rows, cols)
         self._w.append(ca.vec(sym))
-        lo = np.repeat(np.asarray(lower, float).reshape(rows, 1), cols, axis=1) if np.ndim(lower) <= 1 else lower
-        hi = np.repeat(np.asarray(upper, float).reshape(rows, 1), cols, axis=1) if np.ndim(upper) <= 1 else upper
         sc = np.asarray(scale, float).reshape(rows, 1)
-        lo, hi = lo / sc, hi / sc
-        self._lbw.append(lo.ravel(order="F"))
-        self._ubw.append(hi.ravel(order="F"))
         start = self._offset
         self._offset += rows * cols
+        self._bound_blocks.append((start, rows, cols, bounds, sc))
         value = ca.mtimes(ca.diag(ca.DM(sc.ravel())), sym) if rows else sym
         return value, (start, rows, cols, sc.ravel())
+
+    def bounds(self):
+        """(lbw, ubw) of the scaled decision variables from the problem's current bounds."""
+        lbw, ubw = np.empty(self._offset), np.empty(self._offset)
+        for start, rows, cols, fn, sc in self._bound_blocks:
+            lo, hi = fn()
+            for arr, out in ((lo, lbw), (hi, ubw)):
+                arr = np.asarray(arr, float)
+                arr = np.repeat(arr.reshape(rows, 1), cols, axis=1) if np.ndim(arr) <= 1 else arr
+                out[start:start + rows * cols] = (arr / sc).ravel(order="F")
+        return lbw, ubw
+
+    @property
+    def lbw(self):
+        return self.bounds()[0]
+
+    @property
+    def ubw(self):
+        return self.bounds()[1]
 
     def _constrain(self, expr, lower, upper):
         expr = ca.vec(expr)
@@ -83,17 +100,38 @@ class Transcription:
         # start time
         if isinstance(ocp.start_time_spec, Free):
             s = ocp.start_time_spec
-            t0, self.blocks["t0"] = self._new_block("t0", 1, 1, s.lower, s.upper, 1.0)
+            t0, self.blocks["t0"] = self._new_block("t0", 1, 1, lambda s=s: (s.lower, s.upper), 1.0)
         else:
             t0 = self.X(float(ocp.start_time_spec))
-        self.constants_mx = self.X.sym("constants", sum(c.size for c in ocp.constants))
+        # NLP parameters: the problem's constants, then each phase's signals at its control nodes
+        n_const = sum(c.size for c in ocp.constants)
+        self._signal_layout = []  # (phase index, offset into p, rows, control times)
+        n_p = n_const
+        t_fixed = None if isinstance(ocp.start_time_spec, Free) else float(ocp.start_time_spec)
+        for ph in ocp.phases:
+            sch = ph.scheme
+            cg = _grid(sch, ph.intervals, sch.control_tau, sch.control_at_end)
+            fixed = t_fixed is not None and not isinstance(ph.duration_spec, Free)
+            if ph.signals:
+                if not fixed:
+                    raise ValueError(f"phase '{ph.name}' has signals {[g.name for g in ph.signals]} but its node "
+                                     f"times are not fixed: signals need a fixed start time and fixed durations "
+                                     f"of this phase and all before it (use the phase time ph.time in an "
+                                     f"expression instead).")
+                rows = sum(g.size for g in ph.signals)
+                self._signal_layout.append((ph.index, n_p, rows, t_fixed + ph.duration_spec * cg))
+                n_p += rows * len(cg)
+            t_fixed = t_fixed + ph.duration_spec if fixed else None
+        self.constants_mx = self.X.sym("p", n_p)
+        self._n_const = n_const
         self.param_values = []
         P_parts = []
         for p in ocp.parameters:
-            val, self.blocks[("param", p.name)] = self._new_block(p.name, p.size, 1, p.lower, p.upper, p.scale)
+            val, self.blocks[("param", p.name)] = self._new_block(p.name, p.size, 1, lambda p=p: (p.lower, p.upper),
+                                                                  p.scale)
             P_parts.append(val)
         P = ca.vertcat(*P_parts) if P_parts else self.X(0, 1)
-        C = self.constants_mx
+        C = self.constants_mx[:n_const]
 
         placeholder_syms, placeholder_vals = [], []
         for p, val in zip(ocp.parameters, P_parts):
@@ -152,8 +190,6 @@ class Transcription:
         self.placeholder_values = placeholder_vals
 
         self.w = ca.vertcat(*self._w)
-        self.lbw = np.concatenate(self._lbw)
-        self.ubw = np.concatenate(self._ubw)
         self.g = ca.vertcat(*self._g) if self._g else self.X(0, 1)
         self.lbg = np.concatenate(self._lbg) if self._lbg else np.zeros(0)
         self.ubg = np.concatenate(self._ubg) if self._ubg else np.zeros(0)
@@ -167,29 +203,31 @@ class Transcription:
         n_s, n_c = len(sg), len(cg)
         if isinstance(ph.duration_spec, Free):
             d = ph.duration_spec
-            T, self.blocks[("T", ph.index)] = self._new_block(f"T_{ph.name}", 1, 1, d.lower, d.upper,
+            T, self.blocks[("T", ph.index)] = self._new_block(f"T_{ph.name}", 1, 1, lambda d=d: (d.lower, d.upper),
                                                               max(abs(d.initial_guess), 1e-3))
         else:
             T = self.X(ph.duration_spec)
         X, U, Z = {}, {}, {}
         for v in ph.variables:
             if v.kind == "state":
-                lo = np.repeat(v.lower[:, None], n_s, axis=1)
-                hi = np.repeat(v.upper[:, None], n_s, axis=1)
-                if v.initial is not None:
-                    lo[:, 0], hi[:, 0] = v.initial
-                if v.final is not None:
-                    lo[:, -1], hi[:, -1] = v.final
+                def state_bounds(v=v):
+                    lo = np.repeat(v.lower[:, None], n_s, axis=1)
+                    hi = np.repeat(v.upper[:, None], n_s, axis=1)
+                    if v.initial is not None:
+                        lo[:, 0], hi[:, 0] = v.initial
+                    if v.final is not None:
+                        lo[:, -1], hi[:, -1] = v.final
+                    return lo, hi
                 X[v.name], self.blocks[(ph.index, v.name)] = self._new_block(f"{v.name}_{ph.name}", v.size, n_s,
-                                                                            lo, hi, v.scale)
+                                                                            state_bounds, v.scale)
             elif v.piecewise_constant:
                 block, self.blocks[(ph.index, v.name)] = self._new_block(
-                    f"{v.name}_{ph.name}", v.size, N, v.lower, v.upper, v.scale)
+                    f"{v.name}_{ph.name}", v.size, N, lambda v=v: (v.lower, v.upper), v.scale)
                 U[v.name] = block[:, [int(k) for k in self._control_intervals(sch, N, cg)]]
             elif v.kind in ("control", "algebraic"):
                 target = U if v.kind == "control" else Z
                 target[v.name], self.blocks[(ph.index, v.name)] = self._new_block(
-                    f"{v.name}_{ph.name}", v.size, n_c, v.lower, v.upper, v.scale)
+                    f"{v.name}_{ph.name}", v.size, n_c, lambda v=v: (v.lower, v.upper), v.scale)
         states, controls, algs = ph.of_kind("state"), ph.of_kind("control"), ph.of_kind("algebraic")
         Xm = ca.vertcat(*[X[v.name] for v in states]) if states else self.X(0, n_s)
         Um = ca.vertcat(*[U[v.name] for v in controls]) if controls else self.X(0, n_c)
@@ -199,11 +237,11 @@ class Transcription:
         path = ca.vertcat(*[p[0] for p in ph.path_constraints]) if ph.path_constraints else ca.SX(0, 1)
         quad = ca.vertcat(*[q[1] for q in ph.integrals]) if ph.integrals else ca.SX(0, 1)
         syms = [ph.time, ph.symbols("state"), ph.symbols("control"), ph.symbols("algebraic"),
-                self._sx_params(), self._sx_constants()]
+                self._sx_params(), self._sx_constants(), ph.signal_symbols()]
         # common subexpressions removed once here: problems often reuse one model term (e.g. muscle
         # forces) in dynamics, constraints and objective
         outs = ca.cse([ph.state_rates(), path, quad])
-        F = ca.Function(f"rhs_{ph.name}", syms, outs, ["t", "x", "u", "z", "p", "c"], ["xdot", "path", "quad"])
+        F = ca.Function(f"rhs_{ph.name}", syms, outs, ["t", "x", "u", "z", "p", "c", "s"], ["xdot", "path", "quad"])
         self._check_free(F, ph)
         # state values at the control nodes (where the dynamics are evaluated)
         if isinstance(sch, Collocation):
@@ -214,7 +252,11 @@ class Transcription:
             Xc = Xm
         tc = t_start + T * ca.DM(cg).T
         Fm = F.map(n_c)
-        xdot, pathv, quadv = Fm(tc, Xc, Um, Zm, ca.repmat(P, 1, n_c), ca.repmat(C, 1, n_c))
+        S = self.X(0, n_c)
+        for index, off, rows, _ in self._signal_layout:
+            if index == ph.index:
+                S = ca.reshape(self.constants_mx[off:off + rows * n_c], rows, n_c)
+        xdot, pathv, quadv = Fm(tc, Xc, Um, Zm, ca.repmat(P, 1, n_c), ca.repmat(C, 1, n_c), S)
         h = T / N
         iscale = ca.DM(1.0 / xscale) if len(xscale) else ca.DM(0, 1)
 
@@ -300,8 +342,19 @@ class Transcription:
 
     # ------------------------------------------------------------------ guesses and unpacking
     def constant_values(self):
-        vals = [c.guess for c in self.ocp.constants]
+        """The NLP parameter vector: constants, then every phase's signals at its control nodes."""
+        vals = [np.asarray(c.guess, float) for c in self.ocp.constants]
+        for index, _, _, tc in self._signal_layout:
+            vals.append(np.vstack([g.values(tc) for g in self.ocp.phases[index].signals]).ravel(order="F"))
         return np.concatenate(vals) if vals else np.zeros(0)
+
+    def constants_of(self, p):
+        """{name: value} of the problem's constants within an NLP parameter vector."""
+        out, off = {}, 0
+        for c in self.ocp.constants:
+            out[c.name] = np.asarray(p[off:off + c.size], float)
+            off += c.size
+        return out
 
     def phase_times(self, i, t0, durations):
         start = t0 + sum(durations[:i])
@@ -358,7 +411,8 @@ class Transcription:
                 else:
                     vals = self._default_guess(v)
                 put((ph.index, v.name), vals)
-        return np.clip(w0, self.lbw, self.ubw)
+        lbw, ubw = self.bounds()
+        return np.clip(w0, lbw, ubw)
 
     @staticmethod
     def _default_guess(v):

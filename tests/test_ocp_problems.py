@@ -150,3 +150,55 @@ def test_bad_problem_definitions_fail_clearly():
         ph.state("x")
     with pytest.raises(ValueError, match="unknown transcription"):
         ocp.add_phase(1.0, scheme="euler")
+
+
+def _tracking_problem():
+    """min integral (x - r(t))^2 + 1e-6 u^2 with x' = u: the optimum follows the signal r."""
+    ocp = OptimalControlProblem("track")
+    ph = ocp.add_phase(2.0, 40, "radau3")
+    x = ph.state("x", -5, 5)
+    u = ph.control("u", -20, 20)
+    r = ph.signal("reference", np.sin)
+    ph.dynamics({x: u})
+    ocp.minimize(ph.integral((x - r) ** 2 + 1e-6 * u ** 2))
+    return ocp, ph, x, r
+
+
+@pytest.mark.parametrize("symbolic", ["SX", "MX"])
+def test_signal_and_bounds_change_without_rebuilding(symbolic):
+    ocp, ph, x, r = _tracking_problem()
+    solver = IpoptSolver(symbolic=symbolic)
+    first = solver.solve(ocp)
+    t = np.linspace(0.1, 1.9, 7)
+    assert first.interpolate("x", t) == pytest.approx(np.sin(t), abs=1e-3)
+    built = ocp._nlp_cache[2]
+    ph.set_signal("reference", lambda tt: 2 * np.cos(tt))
+    ph.set_bounds("x", upper=1.5)
+    second = solver.solve(ocp)
+    assert ocp._nlp_cache[2] is built  # same compiled NLP
+    assert second.interpolate("x", t) == pytest.approx(np.minimum(2 * np.cos(t), 1.5), abs=2e-2)
+    assert second.phases[0].nodes("x")[1].max() <= 1.5 + 1e-6  # IPOPT relaxes bounds by ~1e-8
+    # each solution keeps the signal its solve saw
+    _, err_first = first.sample(x - r)
+    _, err_second = second.sample(x - r)
+    assert np.abs(err_first).max() < 1e-3
+    assert np.abs(err_second[second.phases[0].control_time > 0.9]).max() < 1e-2
+
+
+def test_signal_needs_fixed_node_times_and_good_values():
+    ocp = OptimalControlProblem("free_time_signal")
+    ph = ocp.add_phase(Free(0.5, 2.0, 1.0), 10, "radau3")
+    x = ph.state("x")
+    r = ph.signal("reference", np.sin)
+    ph.dynamics({x: r})
+    ocp.minimize(ph.duration)
+    with pytest.raises(ValueError, match="signals need a fixed start time"):
+        IpoptSolver().solve(ocp)
+    ocp, ph, *_ = _tracking_problem()
+    ph.set_signal("reference", lambda tt: np.full(np.size(tt), np.nan))
+    with pytest.raises(ValueError, match="signal 'reference'.*NaN"):
+        IpoptSolver().solve(ocp)
+    with pytest.raises(KeyError, match="no signal 'ref'"):
+        ph.set_signal("ref", np.cos)
+    with pytest.raises(ValueError, match="lower bound exceeds upper"):
+        ph.set_bounds("x", lower=2.0, upper=1.0)
