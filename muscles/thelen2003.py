@@ -118,6 +118,32 @@ class ThelenMuscles:
     def with_values(self, **changes):
         return replace(self, **changes)
 
+    # time constants stay numeric: the activation model validates them
+    SYMBOLIC_FIELDS = ("max_isometric_force", "optimal_fiber_length", "tendon_slack_length",
+                       "pennation_angle_at_optimal", "max_contraction_velocity", "FmaxTendonStrain",
+                       "FmaxMuscleStrain", "KshapeActive", "KshapePassive", "Af", "Flen")
+
+    def parameter_vector(self):
+        """The values of :attr:`SYMBOLIC_FIELDS` of one muscle, in that order."""
+        if self.n != 1:
+            raise ValueError(f"parameter_vector takes one muscle, got {self.n}.")
+        return np.array([float(getattr(self, f)[0]) for f in self.SYMBOLIC_FIELDS])
+
+    def with_symbolic_parameters(self, symbol):
+        """A copy of this one muscle whose :attr:`SYMBOLIC_FIELDS` are the entries of the CasADi
+        column ``symbol``: expressions built once serve every muscle, whose numbers
+        (:meth:`parameter_vector`) are supplied when they are evaluated.  Not validated here —
+        the numeric muscles are."""
+        if self.n != 1 or symbol.numel() != len(self.SYMBOLIC_FIELDS):
+            raise ValueError(f"with_symbolic_parameters: one muscle and a symbol of "
+                             f"{len(self.SYMBOLIC_FIELDS)} entries needed.")
+        copy = object.__new__(type(self))
+        for f in fields(self):
+            object.__setattr__(copy, f.name, getattr(self, f.name))
+        for i, name in enumerate(self.SYMBOLIC_FIELDS):
+            object.__setattr__(copy, name, symbol[i])
+        return copy
+
     @property
     def n(self):
         return len(self.names)
@@ -137,12 +163,12 @@ class ThelenMuscles:
     @property
     def resting_mt_length(self):
         """l_slack + l_opt cos(phi_0) [m] (Martin & Nichols' 'resting length')."""
-        return self.tendon_slack_length + self.optimal_fiber_length * np.cos(self.pennation_angle_at_optimal)
+        return self.tendon_slack_length + self.optimal_fiber_length * m.cos(self.pennation_angle_at_optimal)
 
     @property
     def fiber_width(self):
         """Constant parallelogram height h = l_opt sin(phi_0) [m]."""
-        return self.optimal_fiber_length * np.sin(self.pennation_angle_at_optimal)
+        return self.optimal_fiber_length * m.sin(self.pennation_angle_at_optimal)
 
     # ------------------------------------------------------------------ curves (normalised)
     @property
@@ -170,8 +196,8 @@ class ThelenMuscles:
         x = norm_fiber_length - 1
         if smooth:
             x = m.softplus(x, self.smoothing.passive_length)
-            return (m.exp(kpe * x / e0) - 1) / (np.exp(kpe) - 1)
-        return m.where(x > 0, (m.exp(kpe * m.maximum(x, 0.0) / e0) - 1) / (np.exp(kpe) - 1), 0.0 * x)
+            return (m.exp(kpe * x / e0) - 1) / (m.exp(kpe) - 1)
+        return m.where(x > 0, (m.exp(kpe * m.maximum(x, 0.0) / e0) - 1) / (m.exp(kpe) - 1), 0.0 * x)
 
     def _fv_constants(self, activation):
         k = 0.25 + 0.75 * activation  # velocity scale of Thelen's eq. 6

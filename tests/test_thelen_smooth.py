@@ -87,3 +87,19 @@ def test_rigid_tendon_isometric_force_at_optimal_length():
     assert np.allclose(f, m.max_isometric_force * np.cos(phi0), rtol=1e-12)
     # shortening lowers the force, lengthening raises it
     assert np.all(m.rigid_tendon_force(1.0, lmt, -0.1) < f) and np.all(m.rigid_tendon_force(1.0, lmt, 0.1) > f)
+
+
+def test_symbolic_twin_evaluates_like_each_numeric_muscle():
+    """One expression built on a symbolic twin gives every muscle's own numbers."""
+    p = ca.SX.sym("p", len(MUSCLES[0].SYMBOLIC_FIELDS))
+    twin = MUSCLES[0].with_symbolic_parameters(p)
+    a, x, v, lmt = ca.SX.sym("a"), ca.SX.sym("x"), ca.SX.sym("v"), ca.SX.sym("lmt")
+    f = ca.Function("f", [p, a, x, v, lmt], [twin.equilibrium_residual(a, x, v, lmt)[0],
+                                             twin.norm_tendon_force(x, lmt)[0], twin.fiber_width])
+    for i in range(MUSCLES.n):
+        mus = MUSCLES[i]
+        state = (0.6, 1.07, -0.25, float(mus.resting_mt_length[0]) * 1.01)
+        got = [float(o) for o in f(mus.parameter_vector(), *state)]
+        want = [float(mus.equilibrium_residual(*state)[0]), float(mus.norm_tendon_force(state[1], state[3])[0]),
+                float(mus.fiber_width[0])]
+        assert np.allclose(got, want, rtol=1e-12, atol=1e-12), mus.names
