@@ -78,23 +78,30 @@ class WorkLoop:
         amin = self.muscle.minimum_activation
         return amin + mm.softplus(a - amin, self.settings.activation_floor_width)
 
-    def _declare_muscle(self, ph, excitation, guess=None):
-        mu = self.muscle
+    def _declare_muscle(self, ph, excitation, guess=None, muscle=None, mt_length=None, mt_velocity=None):
+        """States, algebraic, dynamics and equilibrium of the muscle on phase ``ph``.  ``muscle`` may be
+        a symbolic twin (:meth:`ThelenMuscles.with_symbolic_parameters`) and ``mt_length``/``mt_velocity``
+        phase signals; by default the numeric muscle and l_MT(t) of this work loop."""
+        mu = muscle if muscle is not None else self.muscle
         guess = guess or {}
         a = ph.state("activation", 0.0, 1.0, guess=guess.get("activation", 0.2))
-        # keep the fibre longer than its width h = l_opt sin(phi_0): cos(phi) is undefined below
-        lm_min = max(0.2, 1.05 * float(np.sin(mu.pennation_angle_at_optimal[0])))
-        lm = ph.state("norm_fiber_length", lm_min, 2.0, guess=guess.get("norm_fiber_length", 1.0))
+        lm = ph.state("norm_fiber_length", self._min_norm_fiber_length(), 2.0,
+                      guess=guess.get("norm_fiber_length", 1.0))
         v = ph.algebraic("norm_fiber_velocity", -20.0, 20.0, guess=guess.get("norm_fiber_velocity", 0.0))
         act = mu.activation_dynamics
         ph.dynamics({a: act.derivative(excitation, a, smooth=True),
-                     lm: v * float(mu.max_contraction_velocity[0])})
-        lmt = self.kin.length(ph.time)
+                     lm: v * _number(mu.max_contraction_velocity[0])})
+        lmt = self.kin.length(ph.time) if mt_length is None else mt_length
+        vmt = self.kin.velocity(ph.time) if mt_velocity is None else mt_velocity
         a_eff = self._effective_activation(a)
         ph.path_constraint(mu.equilibrium_residual(a_eff, lm, v, lmt, smooth=True)[0])
-        force = mu.norm_tendon_force(lm, lmt)[0] * float(mu.max_isometric_force[0])
-        power = -force * self.kin.velocity(ph.time)
+        force = mu.norm_tendon_force(lm, lmt)[0] * _number(mu.max_isometric_force[0])
+        power = -force * vmt
         return a, lm, v, force, power
+
+    def _min_norm_fiber_length(self):
+        # keep the fibre longer than its width h = l_opt sin(phi_0): cos(phi) is undefined below
+        return max(0.2, 1.05 * float(np.sin(self.muscle.pennation_angle_at_optimal[0])))
 
     # ------------------------------------------------------------------ formulations
     def build_free(self, guess=None, aligned_to=None, intervals=None):
@@ -226,11 +233,42 @@ class WorkLoop:
 
     # ------------------------------------------------------------------ solve
     def solve_free(self, intervals=None):
-        """Free excitation on a uniform mesh, seeded by the steady state of 'on while shortening'."""
+        """Free excitation on a uniform mesh, seeded by the steady state of 'on while shortening'.
+
+        The problem is fixed-time, so one compiled NLP per process serves every muscle (and every
+        call): the muscle's numbers and its l_MT(t), v_MT(t) enter as NLP parameters, and only the
+        first muscle pays the build (~0.15 s, some 40 % of a muscle's whole time otherwise)."""
         t_short, t_end = self.kin.shortening_window()
         guess = self.simulate_pattern(t_short, np.mod(t_end - t_short, self.period))
-        ocp = self.build_free(guess, intervals=intervals)
-        return self._solve("free", ocp, solver=self.seed_solver)
+        ocp = self._seed_problem(intervals or self.settings.intervals)
+        mu = self.muscle
+        ocp.set_constant("muscle_parameters", mu.parameter_vector())
+        ocp.set_constant("work_scale", self.work_scale)
+        ph = ocp.phases[0]
+        ph.set_signal("mt_length", self.kin.length)
+        ph.set_signal("mt_velocity", self.kin.velocity)
+        ph.set_bounds("norm_fiber_length", lower=self._min_norm_fiber_length())
+        for name in ("activation", "norm_fiber_length", "norm_fiber_velocity", "excitation"):
+            ph.set_guess(name, guess[name])
+        return self._solve("free", ocp, solver=self.seed_solver, objective_unit=self.work_scale)
+
+    def _seed_problem(self, intervals):
+        s, mu = self.settings, self.muscle
+        key = (self.period, intervals, s.scheme, s.tau_act, s.tau_deact, s.activation_floor_width,
+               mu.minimum_activation, mu.fv_linear_extrap_threshold, mu.smoothing, type(mu))
+        ocp = _SEED_PROBLEMS.get(key)
+        if ocp is None:
+            ocp = OptimalControlProblem("workloop_free_seed")
+            symbolic = mu.with_symbolic_parameters(ocp.constant("muscle_parameters", mu.parameter_vector()))
+            work_scale = ocp.constant("work_scale", self.work_scale)
+            ph = ocp.add_phase(self.period, intervals, s.scheme, name="cycle")
+            u = ph.control("excitation", 0.0, 1.0, guess=0.5, piecewise_constant=True)
+            *_, power = self._declare_muscle(ph, u, muscle=symbolic, mt_length=ph.signal("mt_length", self.kin.length),
+                                             mt_velocity=ph.signal("mt_velocity", self.kin.velocity))
+            ocp.periodic()
+            ocp.maximize(ph.integral(power) / work_scale)
+            _SEED_PROBLEMS[key] = ocp
+        return ocp
 
     def solve_on_off(self, free=None, intervals=None, previous=None):
         """On/off timing seeded by a free-excitation optimum (its best single on-interval), or by a
@@ -293,10 +331,10 @@ class WorkLoop:
         best = bound if bound.success or not first.success else first
         return {"free": best, "on_off": on_off, "free_uniform_mesh": first}
 
-    def _solve(self, kind, ocp, guess=None, solver=None):
+    def _solve(self, kind, ocp, guess=None, solver=None, objective_unit=1.0):
         t0 = time.perf_counter()
         sol = (solver or self.solver).solve(ocp, guess=guess)
-        return WorkLoopSolution(kind, self, ocp, sol, time.perf_counter() - t0)
+        return WorkLoopSolution(kind, self, ocp, sol, time.perf_counter() - t0, objective_unit)
 
     # ------------------------------------------------------------------ independent check
     def resimulated_work(self, excitation, x0, t0=0.0, cycles=3, switch_times=None):
@@ -329,6 +367,15 @@ class WorkLoop:
         return work
 
 
+# compiled fixed-time seed problems of this process, by structure (see WorkLoop.solve_free)
+_SEED_PROBLEMS: dict = {}
+
+
+def _number(x):
+    """float of a numeric parameter; a symbolic one (of a symbolic twin muscle) as it is."""
+    return x if mm.is_symbolic(x) else float(x)
+
+
 def _longest_on_interval(t, u, period, level=0.5):
     """(onset time, duration) of the single stimulation interval that best matches u(t): the circular
     interval maximising the integral of (u - level), robust to short dips inside a burst."""
@@ -357,15 +404,16 @@ def _longest_on_interval(t, u, period, level=0.5):
 class WorkLoopSolution:
     """A solved work loop with the quantities users report, in degrees of cycle and ms."""
 
-    def __init__(self, kind, problem: WorkLoop, ocp, solution, solve_time):
+    def __init__(self, kind, problem: WorkLoop, ocp, solution, solve_time, objective_unit=1.0):
         self.kind, self.problem, self.ocp, self.solution = kind, problem, ocp, solution
         self.solve_time = solve_time
+        self.objective_unit = objective_unit  # J per unit of the solver's objective
         self.success = solution.success
         self.status = solution.status
 
     @property
     def work(self):
-        return -self.solution.objective  # J (objective was -work)
+        return -self.solution.objective * self.objective_unit  # J (objective was -work)
 
     @property
     def mean_power(self):

@@ -56,6 +56,24 @@ def test_mesh_doubling_changes_work_by_less_than_half_a_percent(demo):
     assert abs(fine.work - coarse) / coarse < 0.005
 
 
+def test_seed_nlp_is_built_once_and_shared_without_leaking_between_muscles():
+    """The fixed-time seed takes each muscle's numbers and l_MT(t) as NLP parameters."""
+    settings = WorkLoopSettings(intervals=30)
+    loops = []
+    for name in ("vas_lat_r", "soleus_r", "vas_lat_r"):
+        mus = gait2392(name)
+        loops.append(WorkLoop(mus, sinusoid(float(mus.resting_mt_length[0]), 0.04, 2.0), settings))
+    first, other, again = (wl.solve_free() for wl in loops)
+    assert first.success and other.success and again.success
+    assert first.ocp is other.ocp is again.ocp
+    assert again.solution.stats["build_time_s"] == first.solution.stats["build_time_s"]  # not rebuilt
+    assert again.work == pytest.approx(first.work, rel=1e-9)
+    assert abs(other.work - first.work) > 0.1 * first.work  # soleus is not the vastus
+    # each solution keeps the numbers its solve saw
+    assert first.solution.constants["muscle_parameters"] == pytest.approx(loops[0].muscle.parameter_vector())
+    assert other.solution.constants["muscle_parameters"] == pytest.approx(loops[1].muscle.parameter_vector())
+
+
 def test_failed_solve_is_reported_not_returned(demo):
     mus = gait2392("vas_lat_r")
     kin = sinusoid(float(mus.resting_mt_length[0]), 0.04, 2.0)
