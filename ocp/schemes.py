@@ -9,13 +9,20 @@ Each scheme describes one interval in normalised time tau in [0, 1]:
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from numpy.polynomial import legendre as npleg
 
 
 def _lagrange_matrices(nodes):
-    """For Lagrange basis on `nodes`: derivative matrix C[r, j] = l_r'(nodes[j]), end values D[r] = l_r(1)."""
+    """For Lagrange basis on `nodes`: derivative matrix C[r, j] = l_r'(nodes[j]), end values D[r] = l_r(1),
+    quadrature weights B[r] (copies: the cached arrays must not be changed by callers)."""
+    return tuple(m.copy() for m in _lagrange_matrices_cached(tuple(float(x) for x in nodes)))
+
+
+@lru_cache(maxsize=64)  # every phase of every build asks for the same few (~5 ms each)
+def _lagrange_matrices_cached(nodes):
     n = len(nodes)
     C = np.zeros((n, n))
     D = np.zeros(n)
@@ -49,6 +56,11 @@ def radau_points(degree):
     return 0.5 * (roots + 1)
 
 
+@lru_cache(maxsize=32)  # asked for at every node set of every build
+def _points(kind, degree):
+    return radau_points(degree) if kind == "radau" else legendre_points(degree)
+
+
 @dataclass(frozen=True)
 class Collocation:
     """Orthogonal collocation of given degree at Legendre or Radau points.
@@ -73,7 +85,7 @@ class Collocation:
 
     @property
     def tau(self):
-        return radau_points(self.degree) if self.points == "radau" else legendre_points(self.degree)
+        return _points(self.points, self.degree).copy()
 
     @property
     def state_tau(self):

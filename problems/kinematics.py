@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -60,7 +61,24 @@ class FourierLength:
             ss.append(s_ * c1 + c * s1)
         return cs, ss
 
+    @cached_property
+    def _symbolic(self):
+        """(l_MT, v_MT) as one SX Function of t: building the series symbolically in Python costs
+        ~10 ms per phase, calling the Function on a symbol is C++."""
+        import casadi as ca
+
+        t = ca.SX.sym("t")
+        return ca.Function("mt_kinematics", [t], [self._length(t), self._velocity(t)])
+
     def length(self, t):
+        """l_MT(t) [m]."""
+        return self._symbolic(t)[0] if m.is_symbolic(t) else self._length(t)
+
+    def velocity(self, t):
+        """v_MT(t) [m/s], positive when lengthening."""
+        return self._symbolic(t)[1] if m.is_symbolic(t) else self._velocity(t)
+
+    def _length(self, t):
         cs, ss = self._harmonics(t)
         out = self.a0 + 0 * t
         for c, ck in zip(self.cos_coeffs, cs):
@@ -69,7 +87,7 @@ class FourierLength:
             out = out + s_ * sk
         return out
 
-    def velocity(self, t):
+    def _velocity(self, t):
         cs, ss = self._harmonics(t)
         w = self.omega
         out = 0 * t
