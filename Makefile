@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test sprint-sweep benchmark opensim-reference opensim-geometry clean
+.PHONY: run test sprint-sweep benchmark benchmark-sprint opensim-reference opensim-geometry clean
 
 $(STAMP): pyproject.toml
 	test -d $(VENV) || $(PYTHON) -m venv $(VENV)
@@ -27,6 +27,10 @@ test: $(STAMP)
 benchmark: $(STAMP)
 	$(BIN)/python benchmarks/workloop_single.py
 	$(BIN)/python benchmarks/workloop_study.py
+
+# collocation vs forward simulation + differential evolution at 120 rpm (~15 min)
+benchmark-sprint: $(STAMP)
+	$(BIN)/python benchmarks/sprint_120.py
 
 # OpenSim lives in its own environment: it cannot share a process with PyPI casadi.
 .venv-opensim/.installed: tools/requirements-opensim.txt

@@ -50,6 +50,22 @@ def test_on_off_is_one_interval_per_muscle(solved):
     assert tr.VAS_stim[down].max() == 1 and tr.GLU_stim[down].max() == 1
 
 
+def test_forward_simulation_from_its_own_start_reaches_the_optimal_power(solved):
+    """The paper's method on the optimum: the exact model, the foot free, started away from the
+    optimal trajectory (reference foot motion, driven muscles) settles within 0.5 % of its power."""
+    prob, res = solved
+    on_off = res["on_off"]
+    assert prob.forward_power(on_off.on_off_angles(), cycles=3) == pytest.approx(on_off.mean_power, rel=5e-3)
+
+
+def test_a_pattern_that_overextends_the_leg_stops_the_forward_simulation():
+    from problems.sprint import GUESS_PATTERN_DEG, ForwardSimulationError
+
+    prob = IsokineticSprint(SprintSettings(cadence_rpm=120.0))
+    with pytest.raises(ForwardSimulationError, match="stopped at t = "):
+        prob.forward_power(GUESS_PATTERN_DEG, cycles=2)
+
+
 def test_failed_solve_is_never_an_optimum():
     prob = IsokineticSprint(SprintSettings(cadence_rpm=120.0, max_iter=3))
     free = prob.solve_free()
