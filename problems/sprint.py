@@ -49,6 +49,8 @@ class SprintSettings:
     swap_rounds: int = 1  # order updates after collapsed on/off phases
     reserve_weight: float = 1e-3  # [1/(N m)^2] penalty of the foot reserve moment in the first stage
     stim_regularisation: float = 1e-3  # weight (x power scale) of the quadratic STIM cost of free STIM
+    # model without activation dynamics: Hatze's m raised by these factors before gamma = STIM
+    hatze_rate_factors: tuple = (4.0, 16.0, 64.0)
 
     def __post_init__(self):
         if not (np.isfinite(self.cadence_rpm) and self.cadence_rpm > 0):
@@ -221,10 +223,7 @@ class IsokineticSprint:
         ocp = OptimalControlProblem(f"sprint_onoff_{self.settings.cadence_rpm:g}rpm",
                                     start_time=Free(t0 - 0.5 * P, t0 + 0.5 * P, t0))
         patterns = pattern_of_phases(events, n)
-        times = [e[0] for e in events] + [t0 + P]
-        durations = np.maximum(np.diff(times), 0.0)
-        d_guess = np.maximum(durations, 0.01 * P)
-        d_guess *= P / d_guess.sum()
+        d_guess = self._phase_durations_guess(events)
         counts = mesh_split(d_guess, N)
         total = 0
         phases = []
@@ -239,6 +238,14 @@ class IsokineticSprint:
         ocp.sprint_events = list(events)
         ocp.sprint_phase_guess = (t0 + np.concatenate([[0.0], np.cumsum(d_guess)[:-1]]), d_guess)
         return ocp
+
+    def _phase_durations_guess(self, events):
+        """Phase durations [s] between the sorted events, each at least 1 % of the cycle (a phase
+        of zero length has no direction to grow in), rescaled to sum to the period."""
+        P = self.period
+        times = [e[0] for e in events] + [events[0][0] + P]
+        d = np.maximum(np.maximum(np.diff(times), 0.0), 0.01 * P)
+        return d * (P / d.sum())
 
     def build_free_bound(self, on_off: "SprintSolution"):
         """Free STIM on the mesh of an on/off optimum (its phases, fixed), without the STIM cost:
@@ -272,19 +279,45 @@ class IsokineticSprint:
     def reference_guess(self, pattern_deg=None, cycles=3):
         """Consistent states for a plausible pattern: the foot follows the reference profile and each
         muscle is simulated (exact model, scipy) along the muscle-tendon length that profile gives."""
-        pattern_deg = pattern_deg or GUESS_PATTERN_DEG
-        P, n, mus = self.period, self.n, self.model.muscles
-        on = np.array([pattern_deg[m] for m in self.model.names], float) / 360.0 * P
-        stim_of = lambda t: np.array([_on(t, a, b, P) for a, b in on])  # noqa: E731
-        lopt = mus.optimal_fiber_length
-        pedal, lengths = self.model.leg.bike.pedal, self.model.mtc_lengths
+        P, n = self.period, self.n
+        lopt = self.model.muscles.optimal_fiber_length
+        t_all, x_all, _ = self._driven_muscles(pattern_deg or GUESS_PATTERN_DEG, cycles)
+        lce_rel = x_all[:n] / lopt[:, None]
+        vce = np.gradient(lce_rel, t_all, axis=1)
+        foot, foot_rate = self._reference_foot()
+        stim_of = self._stim_of(pattern_deg or GUESS_PATTERN_DEG)
 
+        def interp(arr):
+            return lambda t: np.array([np.interp(np.mod(t, P), t_all, row) for row in np.atleast_2d(arr)]).ravel()
+
+        guess = {"foot_angle": lambda t: float(foot(t)), "foot_velocity": lambda t: float(foot_rate(t)),
+                 "lce_rel": interp(lce_rel), "v_ce": interp(vce), "stim": lambda t: stim_of(t)}
+        if self.settings.activation_dynamics:
+            guess["gamma_rel"] = interp(x_all[n:])
+        return guess
+
+    def _reference_foot(self):
         def foot(t):
             return reference_foot_angle(self.omega * t)
 
         def foot_rate(t, h=1e-5):
             return (foot(t + h) - foot(t - h)) / (2 * h)
+        return foot, foot_rate
 
+    def _stim_of(self, pattern_deg):
+        P = self.period
+        on = np.array([pattern_deg[m] for m in self.model.names], float) / 360.0 * P
+        return lambda t: np.array([_on(t, a, b, P) for a, b in on])
+
+    def _driven_muscles(self, pattern_deg, cycles):
+        """The muscles (exact model, scipy LSODA) under a bang-bang pattern while the foot follows
+        the reference profile: (times, states (l_CE [m], gamma/c) over the last cycle, final state)."""
+        P, n, mus = self.period, self.n, self.model.muscles
+        on = np.array([pattern_deg[m] for m in self.model.names], float) / 360.0 * P
+        stim_of = self._stim_of(pattern_deg)
+        lopt = mus.optimal_fiber_length
+        pedal, lengths = self.model.leg.bike.pedal, self.model.mtc_lengths
+        foot, _ = self._reference_foot()
         hatze = mus.activation_dynamics
 
         def rhs(t, x):
@@ -297,7 +330,7 @@ class IsokineticSprint:
             dg = hatze.m * (stim_of(t) - gr) if self.settings.activation_dynamics else 0 * gr
             return np.concatenate([vce, dg])
 
-        edges = sorted(set([0.0, P] + [x for x in on.ravel() if 0 < x < P]))
+        edges = sorted(set([0.0, P] + [float(np.mod(x, P)) for x in on.ravel() if 0 < np.mod(x, P) < P]))
         x = np.concatenate([lopt * 1.0, np.full(n, 0.1)])
         ts, xs = [], []
         for c in range(cycles):
@@ -310,18 +343,74 @@ class IsokineticSprint:
                     xs.append(sol.y)
         t_all, x_all = np.concatenate(ts), np.concatenate(xs, axis=1)
         keep = np.concatenate([[True], np.diff(t_all) > 1e-12])
-        t_all, x_all = t_all[keep], x_all[:, keep]
-        lce_rel = x_all[:n] / lopt[:, None]
-        vce = np.gradient(lce_rel, t_all, axis=1)
+        return t_all[keep], x_all[:, keep], x
 
-        def interp(arr):
-            return lambda t: np.array([np.interp(np.mod(t, P), t_all, row) for row in np.atleast_2d(arr)]).ravel()
+    # ------------------------------------------------------------------ forward simulation (exact model)
+    def integrate_exact(self, x0, segments, rtol=1e-8, atol=1e-9, posture_limits=False):
+        """The exact (unsmoothed) model by scipy Radau over consecutive (t_start, t_end, STIM)
+        segments of constant STIM from x0 = (foot angle, foot velocity, l_CE [m], gamma/c):
+        returns (final state, crank work [J, one leg]).  ``posture_limits``: stop with
+        :class:`ForwardSimulationError` when the foot angle leaves 45-265 deg (the problems bound it
+        to 60-250 deg): the model has no joint limits, and a pattern that overextends the leg makes
+        the foot spin.  A simulation that reaches full knee extension fails (the chain cannot close)
+        with the same error."""
+        F, J = self._functions["forward"], self._functions["forward_jac"]
+        events = []
+        if posture_limits:
+            lo, hi = math.radians(45.0), math.radians(265.0)
+            for fn in (lambda t, y: y[0] - lo, lambda t, y: hi - y[0]):
+                fn.terminal, fn.direction = True, -1
+                events.append(fn)
+        x, work = np.asarray(x0, float), 0.0
+        for a, b, u in segments:
+            def f(t, y, u=u):
+                dx, pw = F(t, y[:-1], u)
+                return np.append(np.array(dx).ravel(), float(pw))
 
-        guess = {"foot_angle": lambda t: float(foot(t)), "foot_velocity": lambda t: float(foot_rate(t)),
-                 "lce_rel": interp(lce_rel), "v_ce": interp(vce), "stim": lambda t: stim_of(t)}
-        if self.settings.activation_dynamics:
-            guess["gamma_rel"] = interp(x_all[n:])
-        return guess
+            def jac(t, y, u=u):
+                return np.pad(np.array(J(t, y[:-1], u)), ((0, 1), (0, 1)))
+
+            try:
+                r = solve_ivp(f, (a, b), np.append(x, 0.0), method="Radau", jac=jac, rtol=rtol, atol=atol,
+                              events=events or None)
+            except ValueError as exc:  # NaN in the Jacobian: past full knee extension
+                raise ForwardSimulationError(a, str(exc)) from exc
+            if r.status == 1:
+                raise ForwardSimulationError(float(r.t[-1]), "the foot angle left 45-265 deg")
+            if not r.success or not np.all(np.isfinite(r.y[:, -1])):
+                raise ForwardSimulationError(float(r.t[-1]) if len(r.t) else a, r.message)
+            x = r.y[:-1, -1]
+            work += r.y[-1, -1]
+        return x, work
+
+    def driven_start_state(self, pattern_deg, cycles=2):
+        """A start for forward simulations at t = 0: the foot on its reference motion, the muscles
+        after ``cycles`` revolutions of the pattern along the muscle lengths that motion gives (a
+        start with relaxed muscles made even the optimal pattern overextend the leg in its first
+        downstroke)."""
+        foot, foot_rate = self._reference_foot()
+        *_, x = self._driven_muscles(pattern_deg, cycles)
+        return np.concatenate([[float(foot(0.0)), float(foot_rate(0.0))], x])
+
+    def forward_power(self, on_off_deg, cycles=3, x0=None, rtol=1e-6, atol=1e-8, posture_limits=True):
+        """Mean crank power [W, one leg] over the last of ``cycles`` revolutions of the exact model
+        under bang-bang STIM: the method of van Soest & Casius (forward simulation; they searched the
+        16 angles with a genetic algorithm).  ``on_off_deg``: {muscle: (onset, offset)} crank angles.
+        Starts from :meth:`driven_start_state` unless ``x0`` is given."""
+        P, n = self.period, self.n
+        on = np.array([on_off_deg[m] for m in self.model.names], float) / 360.0 * P
+        edges = sorted(set([0.0, P] + [float(np.mod(x, P)) for x in on.ravel() if 0 < np.mod(x, P) < P]))
+        segs = []
+        for c in range(cycles):
+            for a, b in zip(edges[:-1], edges[1:]):
+                mid = 0.5 * (a + b)
+                segs.append((c * P + a, c * P + b, np.array([_on(mid, lo, hi, P) for lo, hi in on])))
+        if x0 is None:
+            x0 = self.driven_start_state(on_off_deg)
+        last = [sg for sg in segs if sg[0] >= (cycles - 1) * P - 1e-12]
+        x, _ = self.integrate_exact(x0, segs[:len(segs) - len(last)], rtol, atol, posture_limits)
+        _, work = self.integrate_exact(x, last, rtol, atol, posture_limits)
+        return work / P
 
     # ------------------------------------------------------------------ solve
     def _solve(self, kind, ocp, guess=None, solver=None):
@@ -329,27 +418,59 @@ class IsokineticSprint:
         sol = (solver or self.solver).solve(ocp, guess=guess)
         return SprintSolution(kind, self, ocp, sol, time.perf_counter() - t0)
 
-    def solve_free(self, intervals=None):
-        """Free STIM from the reference pattern's consistent states (a reserve-moment stage, then
-        without it).  Sweeps seed from a neighbouring cadence instead: problems.sprint_study."""
-        if not self.settings.activation_dynamics:
-            # homotopy: the model with activation dynamics is solved first and seeds this one
-            # (from the reference guess directly IPOPT ended in restoration)
-            from dataclasses import replace
+    def solve_free(self, intervals=None, guess=None):
+        """Free STIM by a reserve-moment continuation: stage 1 with a penalised reserve moment on the
+        foot angle from ``guess`` (functions of time; default: the reference pattern's consistent
+        states, :meth:`reference_guess`; sweeps pass a neighbouring cadence's optimum), stage 2
+        without it, seeded by stage 1.
 
-            sibling = IsokineticSprint(replace(self.settings, activation_dynamics=True), self.model)
-            seed = sibling.solve_free(intervals=intervals)
-            if not seed.success:
-                return seed
-            out = self._solve("free", self.build_free(intervals=intervals), guess=seed.solution)
-            out.stages = seed.stages + [seed.summary()]
-            return out
-        stage1 = self._solve("free", self.build_free(self.reference_guess(), intervals=intervals,
+        The model without activation dynamics is reached by a homotopy in Hatze's rate constant m:
+        the standard model is solved, then again with m raised step by step (calcium follows STIM
+        ever faster: gamma -> STIM), and the last of these seeds the model with gamma = STIM
+        (directly from the reference guess IPOPT ended in restoration)."""
+        if not self.settings.activation_dynamics:
+            if guess is not None:  # a neighbour of this model: the two stages directly
+                direct = self._solve_free_two_stages(guess, intervals)
+                if direct.success:
+                    return direct
+            return self._solve_free_by_rate_homotopy(intervals)
+        return self._solve_free_two_stages(guess or self.reference_guess(), intervals)
+
+    def _solve_free_two_stages(self, guess, intervals):
+        stage1 = self._solve("free", self.build_free(guess, intervals=intervals,
                                                      reserve_weight=self.settings.reserve_weight))
         if not stage1.success:
             return stage1
         out = self._solve("free", self.build_free(intervals=intervals), guess=stage1.solution)
         out.stages = [stage1.summary()]
+        return out
+
+    def with_hatze_rate(self, m):
+        """The same problem with Hatze's rate constant m [1/s] (the homotopy towards gamma = STIM)."""
+        from dataclasses import replace
+
+        mus = self.model.muscles
+        model = replace(self.model, muscles=replace(mus, activation_dynamics=replace(mus.activation_dynamics, m=m)))
+        return IsokineticSprint(replace(self.settings, activation_dynamics=True), model)
+
+    def _solve_free_by_rate_homotopy(self, intervals):
+        stages = []
+        m0 = self.model.muscles.activation_dynamics.m
+        prob = self.with_hatze_rate(m0)
+        sol = prob.solve_free(intervals=intervals)
+        for m in [m0 * f for f in self.settings.hatze_rate_factors]:
+            if not sol.success:
+                return sol
+            stages += getattr(sol, "stages", []) + [dict(sol.summary(), hatze_m=prob.model.muscles.activation_dynamics.m)]
+            prob = self.with_hatze_rate(m)
+            sol = prob._solve("free", prob.build_free(intervals=intervals), guess=sol.solution,
+                              solver=prob.seeded_free_solver)
+        if not sol.success:
+            return sol
+        stages.append(dict(sol.summary(), hatze_m=prob.model.muscles.activation_dynamics.m))
+        out = self._solve("free", self.build_free(intervals=intervals), guess=sol.solution,
+                          solver=self.seeded_free_solver)
+        out.stages = stages
         return out
 
     def events_from_free(self, free: "SprintSolution"):
@@ -400,6 +521,14 @@ class IsokineticSprint:
 
 
 # ---------------------------------------------------------------------- helpers
+class ForwardSimulationError(RuntimeError):
+    """A forward simulation stopped at time ``t`` [s] (posture limit or integrator failure)."""
+
+    def __init__(self, t, reason):
+        super().__init__(f"forward simulation stopped at t = {t:.4f} s: {reason}")
+        self.t = t
+
+
 def _on(t, onset, offset, period):
     """1 if t lies in the circular interval [onset, offset)."""
     x = np.mod(t - onset, period)
@@ -606,45 +735,35 @@ class SprintSolution:
                 "worst_power_residual_W": float(np.max(np.abs(p_mus + tr.passive_power_W - tr.crank_power_W
                                                               - tr.energy_rate_W)))}
 
+    def state_at(self, t):
+        """The state (foot angle, foot velocity, l_CE [m], gamma/c) at time t [s] (wrapped into the cycle)."""
+        sol, P, n = self.solution, self.problem.period, self.problem.n
+        tt = sol.start_time + np.mod(t - sol.start_time, P)
+        ps = next((p for p in sol.phases if p.start_time - 1e-12 <= tt <= p.start_time + p.duration + 1e-12),
+                  sol.phases[-1])
+        lopt = self.problem.model.muscles.optimal_fiber_length
+        return np.concatenate([[ps.interpolate("foot_angle", tt).item(), ps.interpolate("foot_velocity", tt).item()],
+                               np.ravel(ps.interpolate("lce_rel", tt)) * lopt,
+                               np.ravel(ps.interpolate("gamma_rel", tt)) if "gamma_rel" in ps.names else np.zeros(n)])
+
     def resimulate(self):
         """Mean crank power [W, one leg] of the optimal STIM applied to the exact model (hard
         switches for on/off, interval-wise constant STIM for free), integrated by scipy Radau over one
         cycle from the solution's initial state."""
         prob, sol = self.problem, self.solution
         n, P = prob.n, prob.period
-        F, J = prob._functions["forward"], prob._functions["forward_jac"]
-        lopt = prob.model.muscles.optimal_fiber_length
-        ps0 = sol.phases[0]
-        t0 = ps0.start_time
-        x0 = np.concatenate([[ps0.interpolate("foot_angle", t0).item(), ps0.interpolate("foot_velocity", t0).item()],
-                             np.ravel(ps0.interpolate("lce_rel", t0)) * lopt,
-                             np.ravel(ps0.interpolate("gamma_rel", t0)) if "gamma_rel" in ps0.names else np.zeros(n)])
-        work = 0.0
-        x = x0
+        x0 = self.state_at(sol.phases[0].start_time)
+        segs = []
         for ps in sol.phases:
             if ps.duration <= 1e-12:
                 continue
             if "stim" in ps.names:
                 edges = ps.start_time + np.linspace(0, ps.duration, ps.phase.intervals + 1)
-                segs = [(a, b, np.ravel(ps.interpolate("stim", 0.5 * (a + b)))) for a, b in zip(edges[:-1], edges[1:])]
+                segs += [(a, b, np.ravel(ps.interpolate("stim", 0.5 * (a + b)))) for a, b in zip(edges[:-1], edges[1:])]
             else:
                 pat = np.asarray(pattern_of_phases(self.ocp.sprint_events, n)[ps.phase.index])
-                segs = [(ps.start_time, ps.start_time + ps.duration, pat)]
-            for a, b, u in segs:
-                def f(t, y, u=u):
-                    dx, pw = F(t, y, u)
-                    return np.append(np.array(dx).ravel(), float(pw))
-
-                def jac(t, y, u=u):
-                    Jx = np.array(J(t, y, u))
-                    return np.pad(Jx, ((0, 1), (0, 1)))
-
-                r = solve_ivp(lambda t, y: f(t, y[:-1]), (a, b), np.append(x, 0.0), method="Radau",
-                              jac=lambda t, y: jac(t, y[:-1]), rtol=1e-8, atol=1e-9)
-                if not r.success:
-                    raise RuntimeError(f"re-simulation failed at t = {r.t[-1]:.4f} s: {r.message}")
-                x = r.y[:-1, -1]
-                work += r.y[-1, -1]
+                segs.append((ps.start_time, ps.start_time + ps.duration, pat))
+        _, work = prob.integrate_exact(x0, segs)
         return work / P
 
     def summary(self):
