@@ -50,7 +50,8 @@ class SprintSettings:
     reserve_weight: float = 1e-3  # [1/(N m)^2] penalty of the foot reserve moment in the first stage
     stim_regularisation: float = 1e-3  # weight (x power scale) of the quadratic STIM cost of free STIM
     # model without activation dynamics: Hatze's m raised by these factors before gamma = STIM
-    hatze_rate_factors: tuple = (4.0, 16.0, 64.0)
+    # (at 120 rpm: each step converged up to x 16, 1501 W; x 32, or gamma = STIM from x 16, did not)
+    hatze_rate_factors: tuple = (2.0, 4.0, 8.0, 16.0)
 
     def __post_init__(self):
         if not (np.isfinite(self.cadence_rpm) and self.cadence_rpm > 0):
@@ -463,6 +464,8 @@ class IsokineticSprint:
                 return sol
             stages += getattr(sol, "stages", []) + [dict(sol.summary(), hatze_m=prob.model.muscles.activation_dynamics.m)]
             prob = self.with_hatze_rate(m)
+            # warm starts: the monotone barrier (at 120 rpm, m x 4 took 619 iterations with it and
+            # did not converge in 2000 with the adaptive one); small steps in m
             sol = prob._solve("free", prob.build_free(intervals=intervals), guess=sol.solution,
                               solver=prob.seeded_free_solver)
         if not sol.success:

@@ -93,8 +93,10 @@ def solve_point(args, seed=None):
     prob = IsokineticSprint(settings)
     free = None
     if seed is not None and seed.get("success") and seed.get("model") == args["model"]:
-        # the neighbour's optimum replaces the reference guess in the reserve-moment continuation
-        free = prob.solve_free(guess=_guess_from_point(seed, prob.period))
+        # one warm-started solve from the neighbour's optimum (the reserve-moment continuation from
+        # it, tried at 130 rpm seeded by 120, had not converged after 11 min)
+        guess = _guess_from_point(seed, prob.period)
+        free = prob._solve("free", prob.build_free(guess), solver=prob.seeded_free_solver)
         if not free.success:
             free = None
     if free is None:
