@@ -331,7 +331,7 @@ class IsokineticSprint:
             dg = hatze.m * (stim_of(t) - gr) if self.settings.activation_dynamics else 0 * gr
             return np.concatenate([vce, dg])
 
-        edges = sorted(set([0.0, P] + [float(np.mod(x, P)) for x in on.ravel() if 0 < np.mod(x, P) < P]))
+        edges = _switch_edges(on, P)
         x = np.concatenate([lopt * 1.0, np.full(n, 0.1)])
         ts, xs = [], []
         for c in range(cycles):
@@ -398,14 +398,11 @@ class IsokineticSprint:
         under bang-bang STIM: the method of van Soest & Casius (forward simulation; they searched the
         16 angles with a genetic algorithm).  ``on_off_deg``: {muscle: (onset, offset)} crank angles.
         Starts from :meth:`driven_start_state` unless ``x0`` is given."""
-        P, n = self.period, self.n
+        P = self.period
         on = np.array([on_off_deg[m] for m in self.model.names], float) / 360.0 * P
-        edges = sorted(set([0.0, P] + [float(np.mod(x, P)) for x in on.ravel() if 0 < np.mod(x, P) < P]))
-        segs = []
-        for c in range(cycles):
-            for a, b in zip(edges[:-1], edges[1:]):
-                mid = 0.5 * (a + b)
-                segs.append((c * P + a, c * P + b, np.array([_on(mid, lo, hi, P) for lo, hi in on])))
+        edges, stim_of = _switch_edges(on, P), self._stim_of(on_off_deg)
+        segs = [(c * P + a, c * P + b, stim_of(0.5 * (a + b))) for c in range(cycles)
+                for a, b in zip(edges[:-1], edges[1:])]
         if x0 is None:
             x0 = self.driven_start_state(on_off_deg)
         last = [sg for sg in segs if sg[0] >= (cycles - 1) * P - 1e-12]
@@ -422,8 +419,8 @@ class IsokineticSprint:
     def solve_free(self, intervals=None, guess=None):
         """Free STIM by a reserve-moment continuation: stage 1 with a penalised reserve moment on the
         foot angle from ``guess`` (functions of time; default: the reference pattern's consistent
-        states, :meth:`reference_guess`; sweeps pass a neighbouring cadence's optimum), stage 2
-        without it, seeded by stage 1.
+        states, :meth:`reference_guess`), stage 2 without it, seeded by stage 1.  (Sweeps seed from
+        a neighbouring cadence with one warm-started solve instead: problems.sprint_study.)
 
         The model without activation dynamics is reached by a homotopy in Hatze's rate constant m:
         the standard model is solved, then again with m raised step by step (calcium follows STIM
@@ -530,6 +527,11 @@ class ForwardSimulationError(RuntimeError):
     def __init__(self, t, reason):
         super().__init__(f"forward simulation stopped at t = {t:.4f} s: {reason}")
         self.t = t
+
+
+def _switch_edges(on, period):
+    """0, the period and every switch time of an (n, 2) array of on/off times [s], sorted, in one cycle."""
+    return sorted(set([0.0, period] + [float(np.mod(x, period)) for x in np.ravel(on) if 0 < np.mod(x, period) < period]))
 
 
 def _on(t, onset, offset, period):
