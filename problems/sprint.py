@@ -25,7 +25,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from ocp import Free, IpoptSolver, OptimalControlProblem
-from .van_soest_casius import MUSCLE_ORDER, VanSoestCasiusModel, build_model, reference_foot_angle
+from .van_soest_casius import VanSoestCasiusModel, build_model, reference_foot_angle
 
 # a first guess of who is on where (crank deg): extensors in the downstroke, flexors in the upstroke;
 # only the seed of the first, free-STIM solve

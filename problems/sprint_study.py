@@ -8,7 +8,6 @@ free-STIM solve of the next one.
 from __future__ import annotations
 
 import json
-import math
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
