@@ -43,6 +43,8 @@ opensim-reference: .venv-opensim/.installed
 
 opensim-geometry: .venv-opensim/.installed
 	.venv-opensim/bin/python tools/opensim_geometry_export.py
+	.venv-opensim/bin/python tools/opensim_geometry_export.py --model muscles/data/gait10dof18musc.osim \
+		--name gait10dof18musc --muscles hamstrings_r,bifemsh_r,glut_max_r,iliopsoas_r,rect_fem_r,vasti_r,gastroc_r,soleus_r,tib_ant_r
 
 clean:
 	rm -rf $(VENV) .venv-opensim

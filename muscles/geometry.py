@@ -1,7 +1,9 @@
-"""Muscle-tendon geometry of gait2392 for cycling: polynomial fits of OpenSim's paths.
+"""Muscle-tendon geometry for cycling: polynomial fits of OpenSim's paths.
 
-`data/gait2392_cycling_geometry.csv` holds OpenSim's l_MT and moment arms (exported by
-tools/opensim_geometry_export.py).  Each muscle's length is fitted with a polynomial of only the
+`data/gait2392_cycling_geometry.csv` (Martin & Nichols' model) and
+`data/gait10dof18musc_cycling_geometry.csv` (OpenSim's planar 9-muscle-per-leg demonstration
+model, whose muscle set matches Raasch et al. 1997's nine sets) hold OpenSim's l_MT and moment
+arms (exported by tools/opensim_geometry_export.py).  Each muscle's length is fitted with a polynomial of only the
 joints it crosses (as in current predictive-simulation work); moment arms are its exact
 derivatives r_j = -dl_MT/dq_j, fitted jointly with the length.  The polynomial degree is the
 lowest that meets the accuracy targets on configurations held out of the fit.
@@ -22,6 +24,7 @@ from .opensim_model import MuscleNotFoundError
 
 DATA = Path(__file__).parent / "data"
 GEOMETRY_FILE = DATA / "gait2392_cycling_geometry.csv"
+GAIT10DOF18MUSC_GEOMETRY_FILE = DATA / "gait10dof18musc_cycling_geometry.csv"
 JOINTS = ("hip", "knee", "ankle")
 TARGET_LENGTH_RMS = 0.3e-3  # m, selection target (the tests require < 0.5 mm)
 TARGET_MOMENT_ARM_RMS = 1.5e-3  # m (tests: < 2 mm)
@@ -109,7 +112,8 @@ def _design(x, exps, scale):
 def fit_path(table: pd.DataFrame, muscle: str, max_degree=9) -> PolynomialPath:
     g = table[table.muscle == muscle]
     if g.empty:
-        raise MuscleNotFoundError(f"no geometry for muscle '{muscle}' in {GEOMETRY_FILE.name}.")
+        raise MuscleNotFoundError(f"no geometry for muscle '{muscle}' in this table; it has "
+                                  f"{sorted(table.muscle.unique())}.")
     fit, hold = g[g.set == "fit"], g[g.set == "holdout"]
     joints = tuple(j for j in JOINTS if fit[f"moment_arm_{j}_m"].abs().max() > 1e-6)
     cols = {"hip": "hip_flexion_deg", "knee": "knee_angle_deg", "ankle": "ankle_angle_deg"}
@@ -149,11 +153,18 @@ def gait2392_path(muscle: str) -> PolynomialPath:
     return fit_path(geometry_table(), muscle)
 
 
-def fit_report() -> pd.DataFrame:
-    """Per muscle: joints, polynomial degree, held-out length and moment-arm RMS [mm]."""
+@lru_cache(maxsize=16)
+def gait10dof18musc_path(muscle: str) -> PolynomialPath:
+    """The fitted path of one gait10dof18musc muscle (e.g. 'vasti_r'), fitted once per process."""
+    return fit_path(geometry_table(GAIT10DOF18MUSC_GEOMETRY_FILE), muscle)
+
+
+def fit_report(path=GEOMETRY_FILE) -> pd.DataFrame:
+    """Per muscle of a geometry table: joints, polynomial degree, held-out length and moment-arm RMS [mm]."""
     rows = []
-    for name in geometry_table().muscle.unique():
-        p = gait2392_path(name)
+    table = geometry_table(path)
+    for name in table.muscle.unique():
+        p = gait2392_path(name) if path == GEOMETRY_FILE else fit_path(table, name)
         rows.append({"muscle": name, "joints": "+".join(p.joints), "degree": p.degree,
                      "length_rms_mm": 1e3 * p.holdout_length_rms, "moment_arm_rms_mm": 1e3 * p.holdout_moment_arm_rms})
     return pd.DataFrame(rows)

@@ -52,3 +52,19 @@ def test_uniarticular_muscles_do_not_depend_on_other_joints():
 def test_unknown_muscle():
     with pytest.raises(MuscleNotFoundError, match="no geometry for muscle 'quadriceps'"):
         gait2392_path("quadriceps")
+
+
+RAASCH_SETS = {"hamstrings_r": "HAM", "bifemsh_r": "BFsh", "glut_max_r": "GMAX", "iliopsoas_r": "IL",
+               "rect_fem_r": "RF", "vasti_r": "VAS", "gastroc_r": "GAS", "soleus_r": "SOL", "tib_ant_r": "TA"}
+
+
+def test_gait10dof18musc_paths_for_raaschs_nine_sets_fit_held_out_points():
+    from muscles.geometry import GAIT10DOF18MUSC_GEOMETRY_FILE, gait10dof18musc_path
+
+    report = fit_report(GAIT10DOF18MUSC_GEOMETRY_FILE).set_index("muscle")
+    assert set(report.index) == set(RAASCH_SETS)
+    for muscle, r in report.iterrows():
+        assert r.length_rms_mm < 0.5 and r.moment_arm_rms_mm < 2.0, (muscle, r.length_rms_mm, r.moment_arm_rms_mm)
+    # anatomy: the vasti extend the knee only, the hamstrings cross hip and knee
+    assert gait10dof18musc_path("vasti_r").joints == ("knee",)
+    assert gait10dof18musc_path("hamstrings_r").joints == ("hip", "knee")
