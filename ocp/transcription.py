@@ -76,14 +76,6 @@ class Transcription:
                 out[start:start + rows * cols] = (arr / sc).ravel(order="F")
         return lbw, ubw
 
-    @property
-    def lbw(self):
-        return self.bounds()[0]
-
-    @property
-    def ubw(self):
-        return self.bounds()[1]
-
     def _constrain(self, expr, lower, upper):
         expr = ca.vec(expr)
         n = expr.numel()
@@ -123,7 +115,6 @@ class Transcription:
                 n_p += rows * len(cg)
             t_fixed = t_fixed + ph.duration_spec if fixed else None
         self.constants_mx = self.X.sym("p", n_p)
-        self._n_const = n_const
         self.param_values = []
         P_parts = []
         for p in ocp.parameters:
