@@ -147,24 +147,27 @@ def geometry_table(path=GEOMETRY_FILE) -> pd.DataFrame:
     return pd.read_csv(path, comment="#")
 
 
-@lru_cache(maxsize=64)
+@lru_cache(maxsize=128)
+def path_of(muscle: str, path=GEOMETRY_FILE) -> PolynomialPath:
+    """The fitted path of one muscle of a geometry table (fitted once per process)."""
+    return fit_path(geometry_table(path), muscle)
+
+
 def gait2392_path(muscle: str) -> PolynomialPath:
-    """The fitted path of one gait2392 muscle (fitted once per process)."""
-    return fit_path(geometry_table(), muscle)
+    """The fitted path of one gait2392 muscle (e.g. 'vas_lat_r')."""
+    return path_of(muscle, GEOMETRY_FILE)
 
 
-@lru_cache(maxsize=16)
 def gait10dof18musc_path(muscle: str) -> PolynomialPath:
-    """The fitted path of one gait10dof18musc muscle (e.g. 'vasti_r'), fitted once per process."""
-    return fit_path(geometry_table(GAIT10DOF18MUSC_GEOMETRY_FILE), muscle)
+    """The fitted path of one gait10dof18musc muscle (e.g. 'vasti_r')."""
+    return path_of(muscle, GAIT10DOF18MUSC_GEOMETRY_FILE)
 
 
 def fit_report(path=GEOMETRY_FILE) -> pd.DataFrame:
     """Per muscle of a geometry table: joints, polynomial degree, held-out length and moment-arm RMS [mm]."""
     rows = []
-    table = geometry_table(path)
-    for name in table.muscle.unique():
-        p = gait2392_path(name) if path == GEOMETRY_FILE else fit_path(table, name)
+    for name in geometry_table(path).muscle.unique():
+        p = path_of(name, path)
         rows.append({"muscle": name, "joints": "+".join(p.joints), "degree": p.degree,
                      "length_rms_mm": 1e3 * p.holdout_length_rms, "moment_arm_rms_mm": 1e3 * p.holdout_moment_arm_rms})
     return pd.DataFrame(rows)
