@@ -358,8 +358,12 @@ class Transcription:
 
         def put(key, values):
             start, rows, cols, sc = self.blocks[key]
-            arr = np.asarray(values, float).reshape(rows, cols) if np.size(values) == rows * cols else \
-                np.repeat(np.asarray(values, float).reshape(rows, 1), cols, axis=1)
+            if np.size(values) == 1:  # one value for every component and node
+                arr = np.full((rows, cols), float(np.ravel(values)[0]))
+            elif np.size(values) == rows * cols:
+                arr = np.asarray(values, float).reshape(rows, cols)
+            else:
+                arr = np.repeat(np.asarray(values, float).reshape(rows, 1), cols, axis=1)
             w0[start:start + rows * cols] = (arr / sc[:, None]).ravel(order="F")
 
         # times

@@ -101,6 +101,23 @@ def test_guess_from_function_and_previous_solution():
     assert sol2.objective == pytest.approx(sol.objective, rel=1e-10)
 
 
+def test_one_guess_value_fills_a_vector_variable():
+    ocp = OptimalControlProblem("vector_guess")
+    ph = ocp.add_phase(1.0, 5)
+    x = ph.state("x", size=3, guess=0.25)
+    u = ph.control("u", size=3, guess=[0.1, 0.2, 0.3])
+    ph.dynamics([(x, u)])
+    ocp.minimize(ph.integral(ca.sumsqr(u)))
+    from ocp.transcription import Transcription
+
+    tr = Transcription(ocp, "SX")
+    w0 = tr.initial_guess()
+    start, rows, cols, sc = tr.blocks[(0, "x")]
+    assert np.all(w0[start:start + rows * cols] == 0.25)
+    start, rows, cols, sc = tr.blocks[(0, "u")]
+    assert np.allclose(w0[start:start + rows * cols].reshape(cols, rows), [0.1, 0.2, 0.3])
+
+
 def test_failed_solve_is_sealed():
     ocp = OptimalControlProblem("infeasible")
     ph = ocp.add_phase(1.0, 10)
