@@ -52,6 +52,7 @@ class SprintSettings:
     # model without activation dynamics: Hatze's m raised by these factors before gamma = STIM
     # (at 120 rpm: each step converged up to x 16, 1501 W; x 32, or gamma = STIM from x 16, did not)
     hatze_rate_factors: tuple = (2.0, 4.0, 8.0, 16.0)
+    max_reach: float = 0.98  # hip-ankle distance / (thigh + shank); active in the 120 rpm free optimum
 
     def __post_init__(self):
         if not (np.isfinite(self.cadence_rpm) and self.cadence_rpm > 0):
@@ -188,7 +189,7 @@ class IsokineticSprint:
         ph.path_constraint(F["equilibrium"](*args))
         # knee never straighter than ~20 deg: near full extension the inverse kinematics' derivatives
         # blow up (d acos/dx at x -> 1) and IPOPT's steps with them
-        ph.path_constraint(F["reach"](ph.time, phi), lower=0.3, upper=0.98)
+        ph.path_constraint(F["reach"](ph.time, phi), lower=0.3, upper=s.max_reach)
         return F["crank_power"](*args)
 
     def build_free(self, guess=None, intervals=None, reserve_weight=None):
