@@ -11,6 +11,7 @@ from pathlib import Path
 
 DATA_DIR = Path(__file__).parent / "data"
 GAIT2392 = DATA_DIR / "gait2392_thelen2003muscle.osim"
+GAIT10DOF18MUSC = DATA_DIR / "gait10dof18musc.osim"
 
 # Thelen2003Muscle properties and the class defaults OpenSim 4.x uses when the file omits one.
 THELEN_PROPERTIES = {
@@ -72,3 +73,18 @@ def read_thelen_properties(name: str, path=GAIT2392) -> dict:
         else:
             props[key] = default
     return props
+
+
+def read_hill_parameters(name, path=GAIT10DOF18MUSC, muscle_class="Millard2012EquilibriumMuscle"):
+    """F_max [N], l_opt [m], l_slack [m], pennation [rad] of one muscle of an .osim file."""
+    path = Path(path)
+    elements = _muscle_elements(str(path.resolve()), muscle_class)
+    if name not in elements:
+        raise MuscleNotFoundError(f"muscle '{name}' is not a {muscle_class} in {path.name}; it has {sorted(elements)}.")
+    out = {}
+    for key in ("max_isometric_force", "optimal_fiber_length", "tendon_slack_length", "pennation_angle_at_optimal"):
+        child = elements[name].find(key)
+        if child is None or child.text is None:
+            raise ValueError(f"muscle '{name}' in {path.name} has no <{key}>.")
+        out[key] = float(child.text.split()[0])
+    return out

@@ -29,11 +29,10 @@ import numpy as np
 from muscles.activation import FirstOrderActivation
 from muscles.generic_hill import GenericHillMuscles
 from muscles.geometry import gait10dof18musc_path
-from muscles.opensim_model import DATA_DIR, MuscleNotFoundError, _muscle_elements
+from muscles.opensim_model import DATA_DIR, GAIT10DOF18MUSC, read_hill_parameters
 from .pedalling_dynamics import LegSegments, PlanarLeg, SprintBike
 from .van_soest_casius import seat_height_factor
 
-GAIT10DOF18MUSC = DATA_DIR / "gait10dof18musc.osim"
 # Raasch's nine excitation sets and the gait10dof18musc muscle that stands for each
 MUSCLE_SETS = ("GMAX", "HAM", "RF", "VAS", "GAS", "SOL", "TA", "BFsh", "IL")
 OPENSIM_MUSCLE = {"GMAX": "glut_max_r", "HAM": "hamstrings_r", "RF": "rect_fem_r", "VAS": "vasti_r",
@@ -81,27 +80,13 @@ class ErgometerLoad:
         return self.friction_torque_Nm * ca.tanh(crank_velocity / self.friction_smoothing_rad_s)
 
 
-def read_hill_parameters(name, path=GAIT10DOF18MUSC, muscle_class="Millard2012EquilibriumMuscle"):
-    """F_max [N], l_opt [m], l_slack [m], pennation [rad] of one muscle of an .osim file."""
-    elements = _muscle_elements(str(path.resolve()), muscle_class)
-    if name not in elements:
-        raise MuscleNotFoundError(f"muscle '{name}' is not a {muscle_class} in {path.name}; it has {sorted(elements)}.")
-    out = {}
-    for key in ("max_isometric_force", "optimal_fiber_length", "tendon_slack_length", "pennation_angle_at_optimal"):
-        child = elements[name].find(key)
-        if child is None or child.text is None:
-            raise ValueError(f"muscle '{name}' in {path.name} has no <{key}>.")
-        out[key] = float(child.text.split()[0])
-    return out
-
-
 def raasch_muscles(fmax_scale=1.25, activation=None) -> GenericHillMuscles:
     """The 9 sets of one leg as generic Hill muscles with gait10dof18musc's parameters (the same
     file as their paths, so tendon slack lengths fit the paths), F_max x ``fmax_scale`` (Raasch
     raised all peak forces by 25 % so that the model accelerated the crank like the subjects)."""
     if not (np.isfinite(fmax_scale) and fmax_scale > 0):
         raise ValueError(f"fmax_scale must be > 0, got {fmax_scale}.")
-    p = [read_hill_parameters(OPENSIM_MUSCLE[s]) for s in MUSCLE_SETS]
+    p = [read_hill_parameters(OPENSIM_MUSCLE[s], GAIT10DOF18MUSC) for s in MUSCLE_SETS]
     return GenericHillMuscles(
         names=MUSCLE_SETS, max_isometric_force=fmax_scale * np.array([x["max_isometric_force"] for x in p]),
         optimal_fiber_length=np.array([x["optimal_fiber_length"] for x in p]),
@@ -175,6 +160,12 @@ class TwoLegCrank:
                                                                  for m in MUSCLE_SETS])])
 
     @cached_property
+    def leg_muscle_jacobian(self):
+        """d l_MT / dq (9 x 3) of one leg as a Function of that leg's q."""
+        q = ca.SX.sym("q", 3)
+        return ca.Function("leg_mtc_jacobian", [q], [ca.jacobian(self.leg_muscle_lengths(q), q)])
+
+    @cached_property
     def functions(self):
         leg, mus, n = self.leg, self.muscles, self.muscles.n
         s, sd = ca.SX.sym("s", 3), ca.SX.sym("sd", 3)
@@ -197,9 +188,7 @@ class TwoLegCrank:
         Q_legs, passive_power, leg_E = [], 0, 0
         for k, (q, J, qd) in enumerate(zip(qs, Js, qds)):
             pm = leg.passive_moments(q, qd)
-            q_sym = ca.SX.sym("q", 3)
-            Jl_q = ca.substitute(ca.jacobian(self.leg_muscle_lengths(q_sym), q_sym), q_sym, q)
-            Q_leg = -ca.mtimes(Jl_q.T, force[k * n:(k + 1) * n]) + leg.generalised_forces(pm, q)
+            Q_leg = -ca.mtimes(self.leg_muscle_jacobian(q).T, force[k * n:(k + 1) * n]) + leg.generalised_forces(pm, q)
             Q_legs.append(Q_leg)
             M = M + ca.mtimes([J.T, leg.mass_matrix(q), J])
             rhs = rhs + ca.mtimes(J.T, Q_leg - leg.inverse_dynamics(q, qd, ca.jtimes(qd, s, sd)))

@@ -60,7 +60,8 @@ def test_ergometer_load_values_and_bad_input():
 
 
 def test_fmax_scale_is_applied_and_checked():
-    from problems.two_leg_crank import raasch_muscles, read_hill_parameters
+    from muscles.opensim_model import read_hill_parameters
+    from problems.two_leg_crank import raasch_muscles
 
     mus = raasch_muscles(1.25)
     assert mus.names == MUSCLE_SETS
@@ -68,6 +69,8 @@ def test_fmax_scale_is_applied_and_checked():
         1.25 * read_hill_parameters("vasti_r")["max_isometric_force"])
     with pytest.raises(ValueError, match="fmax_scale"):
         raasch_muscles(0.0)
+    with pytest.raises(KeyError, match="vasti_x.*Millard2012EquilibriumMuscle"):
+        read_hill_parameters("vasti_x")
 
 
 def test_rest_posture_is_static(model, forward):
