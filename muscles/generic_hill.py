@@ -87,12 +87,16 @@ class GenericHillMuscles:
         return (activation * self.active_force_length(norm_fiber_length) * self.force_velocity(norm_fiber_velocity)
                 + self.passive_force_length(norm_fiber_length) + self.fiber_damping * norm_fiber_velocity)
 
+    def tendon_force_norm(self, norm_fiber_length, mt_length):
+        """Tendon force / F_max of the compliant tendon at fibre length l_M/l_opt and l_MT [m]."""
+        lm = norm_fiber_length * self.optimal_fiber_length
+        return self.tendon_force_length((mt_length - lm * self.cos_pennation(lm)) / self.tendon_slack_length)
+
     def equilibrium_residual(self, activation, norm_fiber_length, norm_fiber_velocity, mt_length, smooth=True):
         """(fibre force) cos(phi) - tendon force, normalised by F_max (compliant tendon)."""
         lm = norm_fiber_length * self.optimal_fiber_length
-        lt_norm = (mt_length - lm * self.cos_pennation(lm)) / self.tendon_slack_length
         return (self.fiber_force_norm(activation, norm_fiber_length, norm_fiber_velocity) * self.cos_pennation(lm)
-                - self.tendon_force_length(lt_norm))
+                - self.tendon_force_norm(norm_fiber_length, mt_length))
 
     def rigid_tendon_force(self, activation, mt_length, mt_velocity):
         """Tendon force [N] with a rigid tendon: fibre kinematics follow from l_MT and v_MT."""

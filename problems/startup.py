@@ -21,7 +21,7 @@ import casadi as ca
 import numpy as np
 
 from ocp import IpoptSolver, OptimalControlProblem
-from .two_leg_crank import MUSCLE_SETS, ForwardModel, TwoLegCrank
+from .two_leg_crank import ForwardModel, TwoLegCrank
 
 
 @dataclass(frozen=True)

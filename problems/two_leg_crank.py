@@ -178,9 +178,9 @@ class TwoLegCrank:
         qds = [ca.mtimes(J, sd) for J in Js]
         lmt = ca.vertcat(*[self.leg_muscle_lengths(q) for q in qs])
         lmt_dot = ca.jtimes(lmt, s, sd)
-        resid = ca.vertcat(*[mus.equilibrium_residual(act[k * n:(k + 1) * n], lce[k * n:(k + 1) * n],
-                                                      vce[k * n:(k + 1) * n], lmt[k * n:(k + 1) * n]) for k in range(2)])
-        force = self._tendon_force(lce, lmt) * fmax
+        legs = [slice(k * n, (k + 1) * n) for k in range(2)]
+        resid = ca.vertcat(*[mus.equilibrium_residual(act[i], lce[i], vce[i], lmt[i]) for i in legs])
+        force = ca.vertcat(*[mus.tendon_force_norm(lce[i], lmt[i]) for i in legs]) * fmax
         e = ca.DM([1.0, 0.0, 0.0])
         I_c = self.crank_inertia_kgm2
         M = I_c * ca.SX(ca.mtimes(e, e.T))
@@ -225,14 +225,6 @@ class TwoLegCrank:
                                            "flywheel_energy", "leg_energy", "tangential_force", "radial_force",
                                            "joint_angles", "mtc_velocity", "mtc_length", "energy_rate"]),
         }
-
-    def _tendon_force(self, lce, lmt):
-        mus = self.muscles
-        lopt, ls = np.tile(mus.optimal_fiber_length, 2), np.tile(mus.tendon_slack_length, 2)
-        w = np.tile(mus.fiber_width, 2)
-        lm = lce * lopt
-        cos_phi = ca.sqrt(1 - (w / lm) ** 2)
-        return mus.tendon_force_length((lmt - lm * cos_phi) / ls)
 
 
 # ---------------------------------------------------------------------- forward simulation
