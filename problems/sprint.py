@@ -215,18 +215,25 @@ class IsokineticSprint:
         ocp.maximize(ocp.sprint_power - cost * self.settings.power_scale_W, scale=self.settings.power_scale_W)
         return ocp
 
-    def build_on_off(self, events, guess=None, intervals=None):
+    def build_on_off(self, events, guess=None, intervals=None, layout=None):
         """``events``: list of (time [s], muscle index, +1 on / -1 off), sorted, within one period
         starting at the first event.  Phase k runs from event k to event k+1 (the last to the
-        first + period) with the pattern that holds between them."""
+        first + period) with the pattern that holds between them.  ``layout``: (durations [s],
+        mesh intervals) per phase to guess and mesh them as a neighbour's optimum did (default:
+        the event spacing, each phase widened to >= 1 % of the cycle, intervals in proportion)."""
         P, n = self.period, self.n
         N = intervals or self.settings.intervals
         t0 = events[0][0]
         ocp = OptimalControlProblem(f"sprint_onoff_{self.settings.cadence_rpm:g}rpm",
                                     start_time=Free(t0 - 0.5 * P, t0 + 0.5 * P, t0))
         patterns = pattern_of_phases(events, n)
-        d_guess = self._phase_durations_guess(events)
-        counts = mesh_split(d_guess, N)
+        if layout is None:
+            d_guess = self._phase_durations_guess(events)
+            counts = mesh_split(d_guess, N)
+        else:
+            d_guess = np.maximum(np.asarray(layout[0], float), 0.0)
+            d_guess = d_guess * (P / d_guess.sum())
+            counts = np.asarray(layout[1], int)
         total = 0
         phases = []
         for k, (pat, d, cnt) in enumerate(zip(patterns, d_guess, counts)):
@@ -490,6 +497,22 @@ class IsokineticSprint:
         ocp = self.build_on_off(events, intervals=intervals)
         best = self._solve("on_off", ocp, guess=_CycleGuess(free.solution, ocp.sprint_phase_guess, self.period),
                            solver=self.seeded_solver)
+        return self._update_order(best, intervals)
+
+    def solve_on_off_continued(self, source: "SprintSolution", intervals=None):
+        """On/off seeded by an on/off optimum of a neighbouring cadence (or Hatze rate): the same
+        switch order at the same crank angles, the cycle stretched to this period.  Its guess is
+        off only by the change of cadence, where the free optimum's longest on-intervals are off
+        by the whole switch to bang-bang (at 90 rpm that seed ended infeasible)."""
+        r = self.period / source.period
+        events = [(t * r, i, sign) for t, i, sign in source.solved_events()]
+        durations, counts = source.phase_layout()
+        # the neighbour's own phase durations and mesh: its nodes land where these nodes are
+        ocp = self.build_on_off(events, layout=(np.asarray(durations) * r, counts))
+        guess = _CycleGuess(source.solution, ocp.sprint_phase_guess, self.period, time_scale=r)
+        return self._update_order(self._solve("on_off", ocp, guess=guess, solver=self.seeded_solver), intervals)
+
+    def _update_order(self, best, intervals):
         history = [best.summary()]
         for _ in range(self.settings.swap_rounds):
             if not best.success:
@@ -519,6 +542,40 @@ class IsokineticSprint:
         bound = self.solve_free_bound(on_off)
         return {"free": bound if bound.success else free, "on_off": on_off, "free_uniform_mesh": free,
                 "free_bound": bound}
+
+
+def continue_on_off(settings: SprintSettings, source, step_rpm=5.0, model=None, log=None, min_step_rpm=None):
+    """On/off at ``settings.cadence_rpm`` by continuation in cadence from ``source`` (an on/off
+    SprintSolution or StoredOnOff at another cadence) in steps of at most ``step_rpm``, halved
+    after a failed step down to ``min_step_rpm`` (default step / 4).  Returns (problem, solution,
+    steps); when even the smallest step fails, that failed solution is returned (marked failed).
+    Measured from 120 rpm: 33-50 iterations per 5 rpm step up to 135, 140 did not converge in 500."""
+    from dataclasses import replace
+
+    if not step_rpm > 0:
+        raise ValueError(f"step_rpm must be > 0, got {step_rpm}.")
+    min_step = step_rpm / 4 if min_step_rpm is None else min_step_rpm
+    c, target = source.cadence_rpm, settings.cadence_rpm
+    step = step_rpm
+    steps, prob, sol = [], None, None
+    while True:
+        c_next = target if abs(target - c) <= step + 1e-9 else c + math.copysign(step, target - c)
+        prob = IsokineticSprint(replace(settings, cadence_rpm=float(c_next)), model)
+        sol = prob.solve_on_off_continued(source)
+        info = dict(sol.summary(), cadence_rpm=float(c_next), from_rpm=float(c))
+        if sol.success:
+            info["shortest_phase_of_cycle"] = min(ps.duration for ps in sol.solution.phases) / prob.period
+        steps.append(info)
+        if log:
+            log(f"    on/off {c_next:g} rpm from {c:g}: {sol.status}")
+        if sol.success:
+            source, c = sol, c_next
+            if abs(c - target) < 1e-9:
+                return prob, sol, steps
+        elif step / 2 >= min_step - 1e-9:
+            step /= 2
+        else:
+            return prob, sol, steps
 
 
 # ---------------------------------------------------------------------- helpers
@@ -575,24 +632,30 @@ def mesh_split(durations, total):
     return cnt
 
 
-class _CycleGuess:
-    """A one-cycle solution seen through another phase split (start times, durations) of the cycle."""
+RATE_VARIABLES = ("foot_velocity", "v_ce")  # per second: rescaled when a cycle is stretched in time
 
-    def __init__(self, sol, split, period):
+
+class _CycleGuess:
+    """A one-cycle solution seen through another phase split (start times, durations) of the cycle;
+    ``time_scale`` r = new period / solved period stretches it to another cadence at the same
+    crank angles (rates divided by r)."""
+
+    def __init__(self, sol, split, period, time_scale=1.0):
         starts, durations = split
         self.start_time = float(starts[0])
         self.parameters = {}
-        self.phases = [_PhaseWindow(sol, float(a), float(d), period) for a, d in zip(starts, durations)]
+        self.phases = [_PhaseWindow(sol, float(a), float(d), period / time_scale, time_scale)
+                       for a, d in zip(starts, durations)]
 
 
 class _PhaseWindow:
-    def __init__(self, sol, start, duration, period):
-        self._sol, self._P = sol, period
+    def __init__(self, sol, start, duration, period, time_scale=1.0):
+        self._sol, self._P, self._r = sol, period, time_scale
         self.start_time, self.duration = start, duration
         self.names = [n for n in sol.phases[0].names if n != "stim"]
 
     def interpolate(self, name, times):
-        t = np.asarray(times, float)
+        t = np.asarray(times, float) / self._r
         # wrap into the solved cycle; each time goes to the phase that contains it
         t0 = self._sol.start_time
         tt = t0 + np.mod(t - t0, self._P)
@@ -605,7 +668,71 @@ class _PhaseWindow:
             if out is None:
                 out = np.zeros((v.shape[0], len(tt)))
             out[:, sel] = v
+        if name in RATE_VARIABLES:
+            out = out / self._r
         return out[0] if out.shape[0] == 1 else out
+
+
+class StoredOnOff:
+    """An on/off optimum as JSON-able data (what a sweep point hands its neighbours, which run in
+    other processes): cadence, the solved events in their order, and every variable at its own
+    collocation nodes.  Nodes, not a uniform grid: a neighbour's mesh puts its nodes at the same
+    relative places, where these values are exact (a 0.5 deg grid left equilibrium residuals of
+    5 % F_max between nodes and a 0.15 infeasible start).  Duck-types the parts of a
+    SprintSolution that ``solve_on_off_continued`` reads."""
+
+    def __init__(self, cadence_rpm, events, durations, intervals, times, values):
+        self.cadence_rpm = float(cadence_rpm)
+        self.period = 60.0 / self.cadence_rpm
+        self.events = [(float(t), int(i), int(sign)) for t, i, sign in events]
+        self.durations, self.intervals = [float(d) for d in durations], [int(k) for k in intervals]
+        self.solution = _SampledCycle(times, values, self.period)
+
+    def solved_events(self):
+        return list(self.events)
+
+    def phase_layout(self):
+        return list(self.durations), list(self.intervals)
+
+    @classmethod
+    def of(cls, on_off: "SprintSolution"):
+        times, values = {}, {}
+        for ps in on_off.solution.phases:
+            for name in ps.names:
+                if name == "stim":
+                    continue
+                t, v = ps.nodes(name)
+                times.setdefault(name, []).extend(np.ravel(t).tolist())
+                values.setdefault(name, []).append(np.atleast_2d(v))
+        values = {k: np.hstack(v).tolist() for k, v in values.items()}
+        return cls(on_off.cadence_rpm, on_off.solved_events(), *on_off.phase_layout(), times, values)
+
+    def to_dict(self):
+        return {"cadence_rpm": self.cadence_rpm, "events": self.events, "durations_s": self.durations,
+                "intervals": self.intervals, "times": self.solution.times, "values": self.solution.values}
+
+    @classmethod
+    def from_dict(cls, d):
+        return cls(d["cadence_rpm"], d["events"], d["durations_s"], d["intervals"], d["times"], d["values"])
+
+
+class _SampledCycle:
+    """One periodic phase [0, P] interpolated linearly between stored nodes (a Solution look-alike
+    for guesses)."""
+
+    def __init__(self, times, values, period):
+        self.times, self.values = times, values
+        self.start_time, self.duration = 0.0, float(period)
+        self.phases = [self]
+        self.names = list(values)
+
+    def interpolate(self, name, times):
+        arr = np.atleast_2d(np.asarray(self.values[name], float))
+        tp = np.asarray(self.times[name], float)
+        order = np.argsort(tp, kind="stable")
+        t = np.asarray(times, float)
+        out = np.array([np.interp(t, tp[order], row[order], period=self.duration) for row in arr])
+        return out[0] if arr.shape[0] == 1 else out
 
 
 class SprintSolution:
@@ -623,6 +750,14 @@ class SprintSolution:
         out = SprintSolution(kind, self.problem, None, None, 0.0)
         out.status = f"not attempted: the free-STIM solve ended with {self.status}"
         return out
+
+    @property
+    def period(self):
+        return self.problem.period
+
+    @property
+    def cadence_rpm(self):
+        return self.problem.settings.cadence_rpm
 
     @property
     def mean_power(self):
@@ -663,6 +798,14 @@ class SprintSolution:
         starts = [ps.start_time for ps in sol.phases]
         names = self.problem.model.names
         return {(names[i], s): starts[k] for k, (_, i, s) in enumerate(self.ocp.sprint_events)}
+
+    def phase_layout(self):
+        """(durations [s], mesh intervals) of the on/off phases."""
+        return ([ps.duration for ps in self.solution.phases], [ps.phase.intervals for ps in self.solution.phases])
+
+    def solved_events(self):
+        """The on/off events at their optimal times: (time [s], muscle index, +1 on / -1 off)."""
+        return [(ps.start_time, i, sign) for ps, (_, i, sign) in zip(self.solution.phases, self.ocp.sprint_events)]
 
     def swapped_events(self, tol=1e-3):
         """Events with the order updated around the first collapsed phase between switches of two

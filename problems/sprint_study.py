@@ -9,17 +9,17 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
+from functools import partial
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from .sprint import IsokineticSprint, SprintSettings
+from .sprint import IsokineticSprint, SprintSettings, StoredOnOff, continue_on_off
 from .sweep import run_sweep
 
 MODELS = {"standard": True, "no_activation_dynamics": False}  # name -> activation dynamics on?
-GUESS_SAMPLES = 121  # states stored per point (normalised cycle time) to seed neighbours
 
 
 def parse_sweep(spec: str):
@@ -52,9 +52,15 @@ class SprintStudySettings:
     models: tuple = ("standard", "no_activation_dynamics")
     intervals: int = 60
     workers: int = 2
-    # seed each free-STIM solve with the nearest solved cadence instead of the reference guess;
-    # off by default: 150 rpm seeded by 120 converged, 90 and 180 seeded by neighbours did not in 8 min
-    seed_from_neighbours: bool = False
+    # each point's on/off is continued from the nearest solved point's on/off in cadence steps of
+    # at most this [rpm] (measured 120 -> 135: 33-50 iterations per 5 rpm step); the first point
+    # (nearest 120 rpm) is solved from the reference guess: free STIM, then on/off
+    cadence_step_rpm: float = 5.0
+    # IPOPT iterations per continuation step before the step is halved (a good step takes 30-130)
+    continuation_max_iter: int = 300
+    # the model without activation dynamics is reached from the standard model's on/off at the same
+    # cadence by raising Hatze's rate m by these factors, then setting gamma = STIM
+    hatze_rate_factors: tuple = (2.0, 4.0, 8.0, 16.0, 32.0, 64.0)
 
     def __post_init__(self):
         unknown = [m for m in self.models if m not in MODELS]
@@ -62,55 +68,84 @@ class SprintStudySettings:
             raise ValueError(f"unknown model(s) {unknown}: use {sorted(MODELS)}.")
         if not self.cadences_rpm:
             raise ValueError("no cadence given.")
+        if not self.cadence_step_rpm > 0:
+            raise ValueError(f"cadence_step_rpm must be > 0, got {self.cadence_step_rpm}.")
 
 
 def point_key(model, cadence):
     return f"{model}_{cadence:g}rpm"
 
 
-def _guess_from_point(seed, period):
-    """Guess functions of time from a stored neighbour (states on normalised cycle time)."""
-    g = seed["guess"]
-    s = np.asarray(g["s"])
-    out = {}
-    for name, vals in g["values"].items():
-        arr = np.atleast_2d(np.asarray(vals, float))
-        scale = seed["period_s"] / period if name in ("foot_velocity", "v_ce") else 1.0
-
-        def f(t, arr=arr, scale=scale):
-            x = np.mod(np.asarray(t, float) / period, 1.0)
-            return np.array([np.interp(x, s, row, period=1.0) for row in arr]).ravel() * scale
-        out[name] = f if arr.shape[0] > 1 else (lambda t, f=f: float(f(t)[0]))
-    return out
+def distance(a, b):
+    """How good a seed point b is for a: nearest cadence of the same model; the standard model
+    seeds the model without activation dynamics (through the Hatze-rate homotopy) only if no
+    point of that model is solved."""
+    return abs(a["cadence_rpm"] - b["cadence_rpm"]) + (0.0 if a["model"] == b["model"] else 1e4)
 
 
-def solve_point(args, seed=None):
+def _on_off_from_seed(args, settings, seed, study):
+    """(problem, on/off solution, steps) continued from a solved neighbour, or None."""
+    stored = StoredOnOff.from_dict(seed["on_off_seed"])
+    settings = replace(settings, max_iter=study.continuation_max_iter)
+    if seed["model"] == args["model"]:
+        return continue_on_off(settings, stored, study.cadence_step_rpm)
+    if seed["model"] != "standard" or args["model"] != "no_activation_dynamics":
+        return None
+    # standard -> no activation dynamics: cadence first (standard model), then m up, then gamma = STIM
+    steps = []
+    source = stored
+    std = replace(settings, activation_dynamics=True)
+    if abs(stored.cadence_rpm - settings.cadence_rpm) > 1e-9:
+        prob, source, steps = continue_on_off(std, stored, study.cadence_step_rpm)
+        if not source.success:
+            return prob, source, steps
+    base = IsokineticSprint(std)
+    m0 = base.model.muscles.activation_dynamics.m
+    for f in study.hatze_rate_factors:
+        prob = base.with_hatze_rate(m0 * f)
+        sol = prob.solve_on_off_continued(source)
+        steps.append(dict(sol.summary(), hatze_m=m0 * f))
+        if not sol.success:
+            return prob, sol, steps
+        source = sol
+    prob = IsokineticSprint(settings)
+    sol = prob.solve_on_off_continued(source)
+    steps.append(dict(sol.summary(), hatze_m="gamma = STIM"))
+    return prob, sol, steps
+
+
+def solve_point(args, seed=None, study: "SprintStudySettings | None" = None):
     """One (model, cadence): a JSON-serialisable dict with powers, on/off angles and trajectories."""
+    study = study or SprintStudySettings()
     t0 = time.perf_counter()
     settings = SprintSettings(cadence_rpm=args["cadence_rpm"], activation_dynamics=MODELS[args["model"]],
                               intervals=args["intervals"])
-    prob = IsokineticSprint(settings)
-    free = None
-    if seed is not None and seed.get("success") and seed.get("model") == args["model"]:
-        # one warm-started solve from the neighbour's optimum (the reserve-moment continuation from
-        # it, tried at 130 rpm seeded by 120, had not converged after 11 min)
-        guess = _guess_from_point(seed, prob.period)
-        free = prob._solve("free", prob.build_free(guess), solver=prob.seeded_free_solver)
-        if not free.success:
-            free = None
-    if free is None:
+    out = {"model": args["model"], "cadence_rpm": args["cadence_rpm"], "period_s": settings.period,
+           "seeded_by": seed.get("key") if seed else None}
+    found = None
+    if seed is not None and seed.get("success") and "on_off_seed" in seed:
+        found = _on_off_from_seed(args, settings, seed, study)
+    if found is not None:
+        prob, on_off, steps = found
+        out["continuation"] = steps
+        if not on_off.success:
+            out.update(success=False, status=f"on/off (continued from {seed.get('key')}): {on_off.status}",
+                       time_s=time.perf_counter() - t0)
+            return out
+    else:
+        prob = IsokineticSprint(settings)
         free = prob.solve_free()
-    out = {"model": args["model"], "cadence_rpm": args["cadence_rpm"], "period_s": prob.period,
-           "free_status": free.status, "seeded_by": seed.get("key") if seed else None}
-    if not free.success:
-        out.update(success=False, status=f"free STIM: {free.status}", time_s=time.perf_counter() - t0)
-        return out
-    on_off = prob.solve_on_off(free)
-    out.update({"free_uniform_mesh_power_W": free.mean_power_legs, "on_off_status": on_off.status,
-                "order_updates": on_off.order_history})
-    if not on_off.success:
-        out.update(success=False, status=f"on/off: {on_off.status}", time_s=time.perf_counter() - t0)
-        return out
+        out["free_status"] = free.status
+        if not free.success:
+            out.update(success=False, status=f"free STIM: {free.status}", time_s=time.perf_counter() - t0)
+            return out
+        out["free_uniform_mesh_power_W"] = free.mean_power_legs
+        out["free_solve_s"] = free.solve_time
+        on_off = prob.solve_on_off(free)
+        if not on_off.success:
+            out.update(success=False, status=f"on/off: {on_off.status}", time_s=time.perf_counter() - t0)
+            return out
+    out.update({"on_off_status": on_off.status, "order_updates": on_off.order_history})
     bound = prob.solve_free_bound(on_off)
     out.update({"free_bound_status": bound.status, "free_bound_solve_s": bound.solve_time})
     if not bound.success:
@@ -118,14 +153,7 @@ def solve_point(args, seed=None):
         return out
     out["free_power_W"] = bound.mean_power_legs
     tr = on_off.trajectory(361)
-    names = prob.model.names
     s = (tr.time_s.to_numpy() - tr.time_s.iloc[0]) / prob.period
-    guess_vals = {}
-    ps_all = free.solution.phases[0]
-    tt = free.solution.start_time + np.linspace(0, 1, GUESS_SAMPLES) * prob.period
-    for v in ("foot_angle", "foot_velocity", "lce_rel", "v_ce", "gamma_rel", "stim"):
-        if v in ps_all.names:
-            guess_vals[v] = np.atleast_2d(ps_all.interpolate(v, tt)).tolist()
     resim = on_off.resimulate()
     balance = on_off.energy_balance()
     out.update({
@@ -137,30 +165,28 @@ def solve_point(args, seed=None):
                        "crank_power_W": tr.crank_power_W.tolist(),
                        "VAS_ce_velocity_lopt_s": tr.VAS_ce_velocity_lopt_s.tolist(),
                        "VAS_active_state": tr.VAS_active_state.tolist(), "VAS_stim": tr.VAS_stim.tolist()},
-        "guess": {"s": np.linspace(0, 1, GUESS_SAMPLES).tolist(), "values": guess_vals},
-        "free_solve_s": free.solve_time, "on_off_solve_s": on_off.solve_time,
-        "muscles": list(names),
+        "on_off_seed": StoredOnOff.of(on_off).to_dict(),
+        "on_off_solve_s": on_off.solve_time,
+        "muscles": list(prob.model.names),
     })
     out["time_s"] = time.perf_counter() - t0
     out["progress"] = f"on/off {out['on_off_power_W']:.0f} W (free {out['free_power_W']:.0f} W), {out['time_s']:.0f} s"
     return out
 
 
-def run_study(settings: SprintStudySettings, out="results/van_soest", executor=None, log=print):
+def run_study(settings: SprintStudySettings, out="results/van_soest", executor=None, log=print, retry_failed=True):
+    """Solve every (model, cadence) not yet in ``<out>/points`` and write the tables and figures.
+    ``retry_failed=False`` keeps stored failures (regenerates the outputs from disk)."""
     out = Path(out)
-    # the first points to start are those nearest 120 rpm (solved from the reference guess); the
-    # rest follow outwards, each seeded by its nearest solved neighbour
+    # the first point to run is the one nearest 120 rpm (solved from the reference guess); the rest
+    # follow outwards, each continued from its nearest solved neighbour
     points = [(point_key(m, c), {"model": m, "cadence_rpm": float(c), "intervals": settings.intervals})
               for m in settings.models for c in sorted(settings.cadences_rpm, key=lambda c: abs(c - 120.0))]
     log(f"sprint study: {len(points)} point(s) ({', '.join(settings.models)}; "
         f"{', '.join(f'{c:g}' for c in settings.cadences_rpm)} rpm), {settings.workers} worker(s)")
     t0 = time.perf_counter()
-
-    def distance(a, b):
-        return abs(a["cadence_rpm"] - b["cadence_rpm"]) + (0 if a["model"] == b["model"] else 1e6)
-
-    results = run_sweep(points, solve_point, out / "points", executor=executor, workers=settings.workers,
-                        distance=distance if settings.seed_from_neighbours else None, log=log)
+    results = run_sweep(points, partial(solve_point, study=settings), out / "points", executor=executor,
+                        workers=settings.workers, distance=distance, log=log, retry_failed=retry_failed)
     summary = write_outputs(results, settings, out, time.perf_counter() - t0)
     log(f"wrote {out}/: " + "; ".join(f"{m}: optimum {v['optimal_cadence_rpm']:g} rpm, {v['max_power_W']:.0f} W"
                                        for m, v in summary["models"].items() if v.get("optimal_cadence_rpm")))

@@ -80,3 +80,46 @@ def test_mesh_doubling(solved):
     fine = IsokineticSprint(SprintSettings(cadence_rpm=120.0, intervals=120)).solve()
     assert fine["on_off"].success
     assert fine["on_off"].mean_power == pytest.approx(res["on_off"].mean_power, rel=5e-3)
+
+
+def test_stored_on_off_reproduces_the_solution(solved):
+    """What a sweep point hands its neighbours (JSON samples) is the optimum it stores."""
+    import json
+
+    from problems.sprint import StoredOnOff, _PhaseWindow
+
+    _, res = solved
+    on_off = res["on_off"]
+    stored = StoredOnOff.from_dict(json.loads(json.dumps(StoredOnOff.of(on_off).to_dict())))
+    assert stored.cadence_rpm == 120.0 and stored.solved_events() == [tuple(e) for e in on_off.solved_events()]
+    t = np.linspace(0, on_off.period, 37)[:-1] + 1e-3
+    exact = _PhaseWindow(on_off.solution, 0.0, on_off.period, on_off.period)
+    for name in ("foot_angle", "lce_rel", "gamma_rel"):
+        assert np.allclose(stored.solution.interpolate(name, t), exact.interpolate(name, t), atol=2e-3), name
+
+
+def test_on_off_continues_to_a_neighbouring_cadence(solved):
+    """One 5 rpm continuation step from the 120 rpm on/off optimum converges, keeps one interval
+    per muscle at nearby crank angles, and stays below its own free-STIM bound."""
+    from problems.sprint import StoredOnOff, continue_on_off
+
+    prob, res = solved
+    seed = StoredOnOff.of(res["on_off"])
+    p125, sol, steps = continue_on_off(SprintSettings(cadence_rpm=125.0), seed)
+    assert sol.success, sol.status
+    assert [s["cadence_rpm"] for s in steps] == [125.0]
+    assert p125.period == pytest.approx(60 / 125)
+    a120, a125 = res["on_off"].on_off_angles(), sol.on_off_angles()
+    for m in a120:
+        for x, y in zip(a120[m], a125[m]):
+            assert abs((x - y + 180) % 360 - 180) < 20, (m, a120[m], a125[m])
+    assert sol.mean_power == pytest.approx(res["on_off"].mean_power, rel=0.05)
+    bound = p125.solve_free_bound(sol)
+    assert bound.success and sol.mean_power <= bound.mean_power * (1 + 1e-6)
+
+
+def test_continuation_step_must_be_positive(solved):
+    from problems.sprint import StoredOnOff, continue_on_off
+
+    with pytest.raises(ValueError, match="step_rpm"):
+        continue_on_off(SprintSettings(cadence_rpm=125.0), StoredOnOff.of(solved[1]["on_off"]), step_rpm=0)
