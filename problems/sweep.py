@@ -43,13 +43,14 @@ def _write_atomic(path: Path, data):
     os.replace(tmp, path)
 
 
-def run_sweep(points, solve_point, folder, executor=None, workers=2, distance=None, log=print):
+def run_sweep(points, solve_point, folder, executor=None, workers=2, distance=None, log=print, retry_failed=True):
     """Solve every point not yet solved; returns {key: result dict}.
 
     ``points``: list of (key, args) with a unique string key; ``solve_point(args, seed)`` returns a
     JSON-serialisable dict with at least 'success' (bool) and 'status'; ``seed`` is the result dict of
     the nearest solved point (by ``distance(args_a, args_b)``) or None.  Exceptions inside a point are
-    caught and recorded as failures."""
+    caught and recorded as failures.  ``retry_failed=False`` keeps stored failures as they are
+    (regenerate tables from what is on disk without solving again)."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     if not points:
@@ -61,7 +62,7 @@ def run_sweep(points, solve_point, folder, executor=None, workers=2, distance=No
     results = {}
     for k in keys:
         r = load_point(folder, k)
-        if r is not None and r.get("success"):
+        if r is not None and (r.get("success") or not retry_failed):
             results[k] = r
     todo = [k for k in keys if k not in results]
     if results:
@@ -72,23 +73,26 @@ def run_sweep(points, solve_point, folder, executor=None, workers=2, distance=No
     running = {}
     done_count = len(results)
 
+    def solved():
+        return [j for j in results if results[j].get("success")]
+
     def nearest_solved(k):
-        if distance is None or not results:
+        if distance is None or not solved():
             return None
-        best = min((distance(args_of[k], args_of[j]), j) for j in results if results[j].get("success"))
+        best = min((distance(args_of[k], args_of[j]), j) for j in solved())
         return results[best[1]]
 
     def order(pending):
-        if distance is None or not results:
+        if distance is None or not solved():
             return pending
-        return sorted(pending, key=lambda k: min(distance(args_of[k], args_of[j]) for j in results))
+        return sorted(pending, key=lambda k: min(distance(args_of[k], args_of[j]) for j in solved()))
 
     try:
         pending = list(todo)
         while pending or running:
             # keep the pool busy, nearest-to-solved first (better seeds)
             # with a distance, the first point (the anchor) runs alone: the others wait for a seed
-            limit = 1 if distance is not None and not results else max(workers, 1)
+            limit = 1 if distance is not None and not solved() else max(workers, 1)
             while pending and len(running) < limit:
                 pending = order(pending)
                 k = pending.pop(0)

@@ -45,6 +45,31 @@ def test_resume_skips_solved_points_and_retries_failed(tmp_path):
     assert calls == [3.0]  # only the failed point is solved again
 
 
+def test_stored_failures_can_be_kept(tmp_path):
+    """retry_failed=False regenerates from disk: nothing is solved again, the failure stays reported."""
+    calls = []
+
+    def counting(args, seed):
+        calls.append(args["x"])
+        return _square(args, seed)
+
+    with ThreadPoolExecutor(1) as ex:
+        run_sweep(_points(), counting, tmp_path, executor=ex, workers=1, log=lambda *a: None)
+        calls.clear()
+        res = run_sweep(_points(), counting, tmp_path, executor=ex, workers=1, log=lambda *a: None,
+                        retry_failed=False, distance=lambda a, b: abs(a["x"] - b["x"]))
+    assert calls == []
+    assert res["p3"]["success"] is False and res["p3"]["status"] == "Infeasible_Problem_Detected"
+
+
+def test_a_failed_point_never_seeds_a_neighbour(tmp_path):
+    (tmp_path / "p3.json").write_text(json.dumps({"success": False, "status": "Infeasible", "key": "p3"}))
+    with ThreadPoolExecutor(1) as ex:
+        res = run_sweep(_points(5), _square, tmp_path, executor=ex, workers=1, log=lambda *a: None,
+                        retry_failed=False, distance=lambda a, b: abs(a["x"] - b["x"]))
+    assert res["p4"]["seed"] != "p3" and res["p2"]["seed"] != "p3"
+
+
 def test_exception_in_a_point_is_a_failure_not_a_crash(tmp_path):
     def boom(args, seed):
         if args["x"] == 1:
