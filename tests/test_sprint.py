@@ -123,3 +123,25 @@ def test_continuation_step_must_be_positive(solved):
 
     with pytest.raises(ValueError, match="step_rpm"):
         continue_on_off(SprintSettings(cadence_rpm=125.0), StoredOnOff.of(solved[1]["on_off"]), step_rpm=0)
+
+
+def test_periodic_calcium_is_the_periodic_solution():
+    """The calcium guess of a continuation step: one cycle of d(gamma)/dt = m (STIM - gamma) from
+    it, integrated by scipy, ends where it started, and matches it along the way."""
+    from scipy.integrate import solve_ivp
+
+    from problems.sprint import periodic_calcium
+
+    m, pats = 11.25, [[1, 0], [1, 1], [0, 1], [0, 0]]
+    starts, durations = np.array([0.1, 0.2, 0.35, 0.5]), np.array([0.1, 0.15, 0.15, 0.1])
+    gamma = periodic_calcium(m, pats, starts, durations)
+
+    def stim(t):
+        k = np.searchsorted(starts, 0.1 + np.mod(t - 0.1, 0.5), side="right") - 1
+        return np.asarray(pats[k], float)
+
+    t = np.linspace(0.1, 0.6, 11)
+    sol = solve_ivp(lambda t, y: m * (stim(t) - y), (0.1, 0.6), gamma(np.array([0.1]))[:, 0], t_eval=t,
+                    max_step=1e-3, rtol=1e-10, atol=1e-12)
+    assert np.allclose(sol.y, gamma(t), atol=1e-7)
+    assert np.allclose(sol.y[:, -1], sol.y[:, 0], atol=1e-7) and 0 < gamma(t).min() and gamma(t).max() < 1
