@@ -499,6 +499,17 @@ class IsokineticSprint:
                            solver=self.seeded_solver)
         return self._update_order(best, intervals)
 
+    def refine_on_off(self, on_off: "SprintSolution", factor=2):
+        """The on/off optimum solved again on a mesh ``factor`` times finer (each phase's intervals
+        multiplied), seeded by it: the mesh-convergence check of SPEC 5."""
+        if int(factor) != factor or factor < 1:
+            raise ValueError(f"factor must be a whole number >= 1, got {factor}.")
+        durations, counts = on_off.phase_layout()
+        events = on_off.solved_events()
+        ocp = self.build_on_off(events, layout=(durations, [int(factor) * k for k in counts]))
+        guess = _CycleGuess(on_off.solution, ocp.sprint_phase_guess, self.period)
+        return self._solve("on_off", ocp, guess=guess, solver=self.seeded_solver)
+
     def solve_on_off_continued(self, source: "SprintSolution", intervals=None):
         """On/off seeded by an on/off optimum of a neighbouring cadence (or Hatze rate): the same
         switch order at the same crank angles, the cycle stretched to this period.  Its guess is
@@ -510,13 +521,6 @@ class IsokineticSprint:
         # the neighbour's own phase durations and mesh: its nodes land where these nodes are
         ocp = self.build_on_off(events, layout=(np.asarray(durations) * r, counts))
         guess = _CycleGuess(source.solution, ocp.sprint_phase_guess, self.period, time_scale=r)
-        if self.settings.activation_dynamics:
-            # calcium of this pattern is linear in STIM: its periodic solution is exact (a step in
-            # Hatze's m otherwise starts 0.23 infeasible in gamma alone)
-            gamma = periodic_calcium(self.model.muscles.activation_dynamics.m, pattern_of_phases(events, self.n),
-                                     *ocp.sprint_phase_guess)
-            for w in guess.phases:
-                w.override("gamma_rel", gamma)
         return self._update_order(self._solve("on_off", ocp, guess=guess, solver=self.seeded_solver), intervals)
 
     def _update_order(self, best, intervals):
@@ -655,48 +659,13 @@ class _CycleGuess:
                        for a, d in zip(starts, durations)]
 
 
-def periodic_calcium(m, patterns, starts, durations):
-    """gamma/c(t) [-] of d(gamma)/dt = m (STIM - gamma) with STIM = patterns[k] on phase k
-    (start times, durations [s]): the periodic solution, exact per phase (a function of time)."""
-    u = np.asarray(patterns, float)  # (phases, muscles)
-    starts, durations = np.asarray(starts, float), np.asarray(durations, float)
-    decay = np.exp(-m * durations)
-    # gamma at the start of each phase, from g0: g_{k+1} = u_k + (g_k - u_k) e^{-m d_k}; periodic g0
-    b = np.zeros(u.shape[1])
-    for k in range(len(u)):
-        b = u[k] + (b - u[k]) * decay[k]
-    g0 = b / (1.0 - np.prod(decay))
-    g_start = [g0]
-    for k in range(len(u) - 1):
-        g_start.append(u[k] + (g_start[-1] - u[k]) * decay[k])
-    g_start = np.array(g_start)
-    P, t0 = durations.sum(), starts[0]
-
-    def gamma(times):
-        tt = t0 + np.mod(np.asarray(times, float) - t0, P)
-        k = np.clip(np.searchsorted(starts, tt, side="right") - 1, 0, len(u) - 1)
-        return (u[k] + (g_start[k] - u[k]) * np.exp(-m * (tt - starts[k]))[:, None]).T
-
-    return gamma
-
-
 class _PhaseWindow:
     def __init__(self, sol, start, duration, period, time_scale=1.0):
         self._sol, self._P, self._r = sol, period, time_scale
         self.start_time, self.duration = start, duration
         self.names = [n for n in sol.phases[0].names if n != "stim"]
-        self._override = {}
-
-    def override(self, name, function):
-        """Use ``function(times)`` (shape (size, n)) for ``name`` instead of the solution."""
-        self._override[name] = function
-        if name not in self.names:
-            self.names.append(name)
 
     def interpolate(self, name, times):
-        if name in self._override:
-            v = self._override[name](times)
-            return v[0] if v.shape[0] == 1 else v
         t = np.asarray(times, float) / self._r
         # wrap into the solved cycle; each time goes to the phase that contains it
         t0 = self._sol.start_time
