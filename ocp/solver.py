@@ -1,6 +1,7 @@
 """How to solve: IPOPT through CasADi's nlpsol, exact Hessian and MUMPS by default."""
 from __future__ import annotations
 
+import re
 import time
 
 import casadi as ca
@@ -46,7 +47,9 @@ class IpoptSolver:
                     "ipopt": {"tol": self.tol, "max_iter": self.max_iter, "linear_solver": self.linear_solver,
                               "hessian_approximation": self.hessian, "print_level": self.print_level,
                               "sb": "yes", **self.options}}
-            solver = ca.nlpsol(f"solver_{problem.name}", "ipopt", tr.nlp, opts)
+            # CasADi function names allow letters, digits and single underscores ('117.5rpm' is not one)
+            name = re.sub(r"_+", "_", re.sub(r"[^A-Za-z0-9]", "_", f"solver_{problem.name}")).rstrip("_")
+            solver = ca.nlpsol(name, "ipopt", tr.nlp, opts)
             problem._nlp_cache = (tr, self._key(), solver, time.perf_counter() - t)
         return problem._nlp_cache
 

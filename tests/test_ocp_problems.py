@@ -35,6 +35,14 @@ def test_bang_bang_switching_time_is_a_phase_boundary(scheme, symbolic):
         assert max(seg["max_error"].values()) < 1e-6
 
 
+def test_any_problem_name_solves():
+    """A problem name with characters CasADi does not allow in function names ('117.5 rpm')."""
+    ocp = bang_bang()
+    ocp.name = "sprint 117.5rpm, try #2"
+    sol = IpoptSolver().solve(ocp)
+    assert sol.success and sol.objective == pytest.approx(2.0, abs=1e-6)
+
+
 def test_single_phase_free_control_matches_bang_bang():
     ocp = OptimalControlProblem("min_time_free_u")
     ph = ocp.add_phase(Free(0.1, 10, 1.0), 40, "radau3")
