@@ -427,8 +427,8 @@ class IsokineticSprint:
     def solve_free(self, intervals=None, guess=None):
         """Free STIM by a reserve-moment continuation: stage 1 with a penalised reserve moment on the
         foot angle from ``guess`` (functions of time; default: the reference pattern's consistent
-        states, :meth:`reference_guess`), stage 2 without it, seeded by stage 1.  (Sweeps seed from
-        a neighbouring cadence with one warm-started solve instead: problems.sprint_study.)
+        states, :meth:`reference_guess`), stage 2 without it, seeded by stage 1.  (Sweeps need it
+        only at their first point; the others continue a neighbour's on/off: :func:`continue_on_off`.)
 
         The model without activation dynamics is reached by a homotopy in Hatze's rate constant m:
         the standard model is solved, then again with m raised step by step (calcium follows STIM
@@ -510,7 +510,7 @@ class IsokineticSprint:
         guess = _CycleGuess(on_off.solution, ocp.sprint_phase_guess, self.period)
         return self._solve("on_off", ocp, guess=guess, solver=self.seeded_solver)
 
-    def solve_on_off_continued(self, source: "SprintSolution", intervals=None):
+    def solve_on_off_continued(self, source: "SprintSolution", intervals=None, update_order=True):
         """On/off seeded by an on/off optimum of a neighbouring cadence (or Hatze rate): the same
         switch order at the same crank angles, the cycle stretched to this period.  Its guess is
         off only by the change of cadence, where the free optimum's longest on-intervals are off
@@ -521,7 +521,8 @@ class IsokineticSprint:
         # the neighbour's own phase durations and mesh: its nodes land where these nodes are
         ocp = self.build_on_off(events, layout=(np.asarray(durations) * r, counts))
         guess = _CycleGuess(source.solution, ocp.sprint_phase_guess, self.period, time_scale=r)
-        return self._update_order(self._solve("on_off", ocp, guess=guess, solver=self.seeded_solver), intervals)
+        sol = self._solve("on_off", ocp, guess=guess, solver=self.seeded_solver)
+        return self._update_order(sol, intervals) if update_order else sol
 
     def _update_order(self, best, intervals):
         history = [best.summary()]
@@ -572,7 +573,9 @@ def continue_on_off(settings: SprintSettings, source, step_rpm=5.0, model=None, 
     while True:
         c_next = target if abs(target - c) <= step + 1e-9 else c + math.copysign(step, target - c)
         prob = IsokineticSprint(replace(settings, cadence_rpm=float(c_next)), model)
-        sol = prob.solve_on_off_continued(source)
+        # the order update (a second solve when a phase collapsed) only where the walk ends
+        last = abs(c_next - target) < 1e-9
+        sol = prob.solve_on_off_continued(source, update_order=last)
         info = dict(sol.summary(), cadence_rpm=float(c_next), from_rpm=float(c))
         if sol.success:
             info["shortest_phase_of_cycle"] = min(ps.duration for ps in sol.solution.phases) / prob.period

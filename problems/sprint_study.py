@@ -56,8 +56,8 @@ class SprintStudySettings:
     # at most this [rpm] (measured 120 -> 135: 33-50 iterations per 5 rpm step); the first point
     # (nearest 120 rpm) is solved from the reference guess: free STIM, then on/off
     cadence_step_rpm: float = 5.0
-    # IPOPT iterations per continuation step before the step is halved (a good step takes 30-130)
-    continuation_max_iter: int = 300
+    # IPOPT iterations per continuation step before the step is halved (120 -> 115 rpm took 209)
+    continuation_max_iter: int = 400
     # the model without activation dynamics is reached from the standard model's on/off at the same
     # cadence by raising Hatze's rate m by these factors, then setting gamma = STIM
     hatze_rate_factors: tuple = (2.0, 4.0, 8.0, 16.0, 32.0, 64.0)
@@ -83,12 +83,16 @@ def distance(a, b):
     return abs(a["cadence_rpm"] - b["cadence_rpm"]) + (0.0 if a["model"] == b["model"] else 1e4)
 
 
+def _log(message):  # from a worker process: progress of the continuation steps
+    print(message, flush=True)
+
+
 def _on_off_from_seed(args, settings, seed, study):
     """(problem, on/off solution, steps) continued from a solved neighbour, or None."""
     stored = StoredOnOff.from_dict(seed["on_off_seed"])
     settings = replace(settings, max_iter=study.continuation_max_iter)
     if seed["model"] == args["model"]:
-        return continue_on_off(settings, stored, study.cadence_step_rpm)
+        return continue_on_off(settings, stored, study.cadence_step_rpm, log=_log)
     if seed["model"] != "standard" or args["model"] != "no_activation_dynamics":
         return None
     # standard -> no activation dynamics: cadence first (standard model), then m up, then gamma = STIM
@@ -96,14 +100,14 @@ def _on_off_from_seed(args, settings, seed, study):
     source = stored
     std = replace(settings, activation_dynamics=True)
     if abs(stored.cadence_rpm - settings.cadence_rpm) > 1e-9:
-        prob, source, steps = continue_on_off(std, stored, study.cadence_step_rpm)
+        prob, source, steps = continue_on_off(std, stored, study.cadence_step_rpm, log=_log)
         if not source.success:
             return prob, source, steps
     base = IsokineticSprint(std)
     m0 = base.model.muscles.activation_dynamics.m
     for f in study.hatze_rate_factors:
         prob = base.with_hatze_rate(m0 * f)
-        sol = prob.solve_on_off_continued(source)
+        sol = prob.solve_on_off_continued(source, update_order=False)
         steps.append(dict(sol.summary(), hatze_m=m0 * f))
         if not sol.success:
             return prob, sol, steps
