@@ -15,11 +15,15 @@ $(STAMP): pyproject.toml
 run: $(STAMP)
 	$(BIN)/cyclingocp workloop --out results/martin_nichols
 	$(BIN)/cyclingocp demo --out results/demo
-	$(BIN)/cyclingocp sprint --cadence 120 --out results/van_soest
+	$(BIN)/cyclingocp sprint --sweep $(SPRINT_SOLVED) --model standard --skip-failed --out results/van_soest
 
-# the full power-cadence study of van Soest & Casius (19 cadences x 2 models; long: see README)
+# the sprint cadences [rpm] whose points are committed in results/van_soest/points (make run
+# regenerates their tables and figures in seconds; each missing point costs 4-25 min)
+SPRINT_SOLVED := 110:150:10
+
+# extends the committed power-cadence sweep to 60-240 rpm (resumes; hours on 2 cores, see README)
 sprint-sweep: $(STAMP)
-	$(BIN)/cyclingocp sprint --sweep 60:240:10 --out results/van_soest_full
+	$(BIN)/cyclingocp sprint --sweep 60:240:10 --model standard --out results/van_soest
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
