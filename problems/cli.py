@@ -48,7 +48,7 @@ def main(argv=None):
     sp.add_argument("--intervals", type=int, default=60, help="mesh intervals per cycle (default 60)")
     sp.add_argument("--workers", type=int, default=2, help="parallel processes (default 2)")
     sp.add_argument("--skip-failed", action="store_true",
-                    help="keep points stored as failed instead of solving them again")
+                    help="keep points stored as failed instead of solving them again (and exit 0 with them)")
     sp.add_argument("--out", default="results/van_soest", help="output folder (default: results/van_soest); "
                                                                "finished points in <out>/points are reused")
     e = sub.add_parser("emg", help="compare optimal onsets/offsets with EMG timing from a CSV")
@@ -105,7 +105,10 @@ def main(argv=None):
         except ValueError as exc:
             p.error(str(exc))
         summary = run_study(settings, args.out, retry_failed=not args.skip_failed)
-        return 0 if not summary["failed_points"] else 1
+        if summary["failed_points"]:
+            print(f"failed points (status in {args.out}/power_cadence.csv): {', '.join(summary['failed_points'])}")
+        # --skip-failed regenerates from disk: stored failures are reported, not new errors
+        return 0 if args.skip_failed or not summary["failed_points"] else 1
     if args.command == "emg":
         from .emg import compare_emg
 
