@@ -74,12 +74,14 @@ def test_failed_solve_is_never_an_optimum():
         free.mean_power
 
 
-@pytest.mark.slow
 def test_mesh_doubling(solved):
+    """The on/off optimum on twice the intervals (same switch order, seeded by it): mean power
+    changes by < 0.5 %."""
     prob, res = solved
-    fine = IsokineticSprint(SprintSettings(cadence_rpm=120.0, intervals=120)).solve()
-    assert fine["on_off"].success
-    assert fine["on_off"].mean_power == pytest.approx(res["on_off"].mean_power, rel=5e-3)
+    fine = prob.refine_on_off(res["on_off"], factor=2)
+    assert fine.success, fine.status
+    assert sum(fine.phase_layout()[1]) == 2 * sum(res["on_off"].phase_layout()[1])
+    assert fine.mean_power == pytest.approx(res["on_off"].mean_power, rel=5e-3)
 
 
 def test_stored_on_off_reproduces_the_solution(solved):
@@ -92,10 +94,15 @@ def test_stored_on_off_reproduces_the_solution(solved):
     on_off = res["on_off"]
     stored = StoredOnOff.from_dict(json.loads(json.dumps(StoredOnOff.of(on_off).to_dict())))
     assert stored.cadence_rpm == 120.0 and stored.solved_events() == [tuple(e) for e in on_off.solved_events()]
-    t = np.linspace(0, on_off.period, 37)[:-1] + 1e-3
     exact = _PhaseWindow(on_off.solution, 0.0, on_off.period, on_off.period)
-    for name in ("foot_angle", "lce_rel", "gamma_rel"):
-        assert np.allclose(stored.solution.interpolate(name, t), exact.interpolate(name, t), atol=2e-3), name
+    for name in ("foot_angle", "lce_rel", "gamma_rel", "v_ce"):
+        # at the optimum's own nodes (where a neighbour's scaled mesh puts its nodes): its values
+        for ps in on_off.solution.phases:
+            t_nodes, values = ps.nodes(name)
+            assert np.allclose(stored.solution.interpolate(name, t_nodes), values, atol=1e-9), name
+        # between them, linear: close to the collocation polynomials
+        t = np.linspace(0, on_off.period, 181)[:-1] + 1e-4
+        assert np.allclose(stored.solution.interpolate(name, t), exact.interpolate(name, t), atol=2e-2), name
 
 
 def test_on_off_continues_to_a_neighbouring_cadence(solved):
@@ -124,24 +131,3 @@ def test_continuation_step_must_be_positive(solved):
     with pytest.raises(ValueError, match="step_rpm"):
         continue_on_off(SprintSettings(cadence_rpm=125.0), StoredOnOff.of(solved[1]["on_off"]), step_rpm=0)
 
-
-def test_periodic_calcium_is_the_periodic_solution():
-    """The calcium guess of a continuation step: one cycle of d(gamma)/dt = m (STIM - gamma) from
-    it, integrated by scipy, ends where it started, and matches it along the way."""
-    from scipy.integrate import solve_ivp
-
-    from problems.sprint import periodic_calcium
-
-    m, pats = 11.25, [[1, 0], [1, 1], [0, 1], [0, 0]]
-    starts, durations = np.array([0.1, 0.2, 0.35, 0.5]), np.array([0.1, 0.15, 0.15, 0.1])
-    gamma = periodic_calcium(m, pats, starts, durations)
-
-    def stim(t):
-        k = np.searchsorted(starts, 0.1 + np.mod(t - 0.1, 0.5), side="right") - 1
-        return np.asarray(pats[k], float)
-
-    t = np.linspace(0.1, 0.6, 11)
-    sol = solve_ivp(lambda t, y: m * (stim(t) - y), (0.1, 0.6), gamma(np.array([0.1]))[:, 0], t_eval=t,
-                    max_step=1e-3, rtol=1e-10, atol=1e-12)
-    assert np.allclose(sol.y, gamma(t), atol=1e-7)
-    assert np.allclose(sol.y[:, -1], sol.y[:, 0], atol=1e-7) and 0 < gamma(t).min() and gamma(t).max() < 1

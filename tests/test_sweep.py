@@ -30,13 +30,16 @@ def test_failed_point_is_reported_and_the_rest_continue(tmp_path):
     assert res["p4"]["y"] == 16
 
 
-def test_resume_skips_solved_points_and_retries_failed(tmp_path):
-    calls = []
-
+def _counting(calls):
     def counting(args, seed):
         calls.append(args["x"])
         return _square(args, seed)
+    return counting
 
+
+def test_resume_skips_solved_points_and_retries_failed(tmp_path):
+    calls = []
+    counting = _counting(calls)
     with ThreadPoolExecutor(1) as ex:
         run_sweep(_points(), counting, tmp_path, executor=ex, workers=1, log=lambda *a: None)
         assert sorted(calls) == [0, 1, 2, 3, 4]
@@ -48,11 +51,7 @@ def test_resume_skips_solved_points_and_retries_failed(tmp_path):
 def test_stored_failures_can_be_kept(tmp_path):
     """retry_failed=False regenerates from disk: nothing is solved again, the failure stays reported."""
     calls = []
-
-    def counting(args, seed):
-        calls.append(args["x"])
-        return _square(args, seed)
-
+    counting = _counting(calls)
     with ThreadPoolExecutor(1) as ex:
         run_sweep(_points(), counting, tmp_path, executor=ex, workers=1, log=lambda *a: None)
         calls.clear()
