@@ -504,22 +504,19 @@ class IsokineticSprint:
         multiplied), seeded by it: the mesh-convergence check of SPEC 5."""
         if int(factor) != factor or factor < 1:
             raise ValueError(f"factor must be a whole number >= 1, got {factor}.")
-        durations, counts = on_off.phase_layout()
-        events = on_off.solved_events()
-        ocp = self.build_on_off(events, layout=(durations, [int(factor) * k for k in counts]))
-        guess = _CycleGuess(on_off.solution, ocp.sprint_phase_guess, self.period)
-        return self._solve("on_off", ocp, guess=guess, solver=self.seeded_solver)
+        return self.solve_on_off_continued(on_off, update_order=False, mesh_factor=int(factor))
 
-    def solve_on_off_continued(self, source: "SprintSolution", intervals=None, update_order=True):
+    def solve_on_off_continued(self, source: "SprintSolution", intervals=None, update_order=True, mesh_factor=1):
         """On/off seeded by an on/off optimum of a neighbouring cadence (or Hatze rate): the same
         switch order at the same crank angles, the cycle stretched to this period.  Its guess is
         off only by the change of cadence, where the free optimum's longest on-intervals are off
-        by the whole switch to bang-bang (at 90 rpm that seed ended infeasible)."""
+        by the whole switch to bang-bang (at 90 rpm that seed ended infeasible).  ``mesh_factor``
+        multiplies each phase's intervals."""
         r = self.period / source.period
         events = [(t * r, i, sign) for t, i, sign in source.solved_events()]
         durations, counts = source.phase_layout()
         # the neighbour's own phase durations and mesh: its nodes land where these nodes are
-        ocp = self.build_on_off(events, layout=(np.asarray(durations) * r, counts))
+        ocp = self.build_on_off(events, layout=(np.asarray(durations) * r, [mesh_factor * k for k in counts]))
         guess = _CycleGuess(source.solution, ocp.sprint_phase_guess, self.period, time_scale=r)
         sol = self._solve("on_off", ocp, guess=guess, solver=self.seeded_solver)
         return self._update_order(sol, intervals) if update_order else sol
@@ -556,12 +553,13 @@ class IsokineticSprint:
                 "free_bound": bound}
 
 
-def continue_on_off(settings: SprintSettings, source, step_rpm=5.0, model=None, log=None, min_step_rpm=None):
+def continue_on_off(settings: SprintSettings, source, step_rpm=5.0, model=None, log=None, min_step_rpm=None,
+                    update_order=True):
     """On/off at ``settings.cadence_rpm`` by continuation in cadence from ``source`` (an on/off
     SprintSolution or StoredOnOff at another cadence) in steps of at most ``step_rpm``, halved
     after a failed step down to ``min_step_rpm`` (default step / 4).  Returns (problem, solution,
     steps); when even the smallest step fails, that failed solution is returned (marked failed).
-    Measured from 120 rpm: 33-50 iterations per 5 rpm step up to 135, 140 did not converge in 500."""
+    ``update_order``: the order update of collapsed phases at the last step.  Measured from 120 rpm: 33-50 iterations per 5 rpm step up to 135, 140 did not converge in 500."""
     from dataclasses import replace
 
     if not step_rpm > 0:
@@ -575,7 +573,7 @@ def continue_on_off(settings: SprintSettings, source, step_rpm=5.0, model=None, 
         prob = IsokineticSprint(replace(settings, cadence_rpm=float(c_next)), model)
         # the order update (a second solve when a phase collapsed) only where the walk ends
         last = abs(c_next - target) < 1e-9
-        sol = prob.solve_on_off_continued(source, update_order=last)
+        sol = prob.solve_on_off_continued(source, update_order=update_order and last)
         info = dict(sol.summary(), cadence_rpm=float(c_next), from_rpm=float(c))
         if sol.success:
             info["shortest_phase_of_cycle"] = min(ps.duration for ps in sol.solution.phases) / prob.period
@@ -742,10 +740,9 @@ class _SampledCycle:
 
     def interpolate(self, name, times):
         arr = np.atleast_2d(np.asarray(self.values[name], float))
-        tp = np.asarray(self.times[name], float)
-        order = np.argsort(tp, kind="stable")
+        tp = np.asarray(self.times[name], float)  # np.interp with a period sorts them itself
         t = np.asarray(times, float)
-        out = np.array([np.interp(t, tp[order], row[order], period=self.duration) for row in arr])
+        out = np.array([np.interp(t, tp, row, period=self.duration) for row in arr])
         return out[0] if arr.shape[0] == 1 else out
 
 
