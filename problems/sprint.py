@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import casadi as ca
 import numpy as np
@@ -453,8 +453,6 @@ class IsokineticSprint:
 
     def with_hatze_rate(self, m):
         """The same problem with Hatze's rate constant m [1/s] (the homotopy towards gamma = STIM)."""
-        from dataclasses import replace
-
         mus = self.model.muscles
         model = replace(self.model, muscles=replace(mus, activation_dynamics=replace(mus.activation_dynamics, m=m)))
         return IsokineticSprint(replace(self.settings, activation_dynamics=True), model)
@@ -559,9 +557,9 @@ def continue_on_off(settings: SprintSettings, source, step_rpm=5.0, model=None, 
     SprintSolution or StoredOnOff at another cadence) in steps of at most ``step_rpm``, halved
     after a failed step down to ``min_step_rpm`` (default step / 4).  Returns (problem, solution,
     steps); when even the smallest step fails, that failed solution is returned (marked failed).
-    ``update_order``: the order update of collapsed phases at the last step.  Measured from 120 rpm: 33-50 iterations per 5 rpm step up to 135, 140 did not converge in 500."""
-    from dataclasses import replace
-
+    ``update_order``: the order update of collapsed phases at the last step.  Measured in the
+    committed sweep from 120 rpm: every 5 rpm step up to 155 converged; 155 -> 160, 120 -> 115 and
+    110 -> 105 failed in 400 iterations, and smaller steps (down to 1.25 rpm) converged."""
     if not step_rpm > 0:
         raise ValueError(f"step_rpm must be > 0, got {step_rpm}.")
     min_step = step_rpm / 4 if min_step_rpm is None else min_step_rpm
