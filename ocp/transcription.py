@@ -135,8 +135,17 @@ class Transcription:
             offset += c.size
 
         t_start = t0
+        times_free = isinstance(ocp.start_time_spec, Free)
         self.phase_values = []
         for ph in ocp.phases:
+            if times_free and ph.index > 0:
+                # a lifted start time per phase: each node's time then depends on two variables
+                # (this start, this duration) instead of t0 and every duration before it, which
+                # keeps the Hessian sparse (on/off sprint, 16 phases: ~7x cheaper to evaluate)
+                lifted, self.blocks[("t_start", ph.index)] = self._new_block(
+                    f"t_start_{ph.name}", 1, 1, lambda: (-np.inf, np.inf), 1.0)
+                self._constrain(lifted - t_start, 0.0, 0.0)
+                t_start = lifted
             vals = self._build_phase(ph, t_start, P, C)
             self.phase_values.append(vals)
             placeholder_syms += [ph.start_time, ph.duration]
@@ -149,6 +158,7 @@ class Transcription:
                 placeholder_syms.append(sym)
                 placeholder_vals.append(X[:, 0] if where == "initial" else X[:, -1])
             t_start = t_start + vals["T"]
+            times_free = times_free or isinstance(ph.duration_spec, Free)
 
         # phase links and periodicity
         for prev, ph in zip(ocp.phases[:-1], ocp.phases[1:]):
@@ -381,6 +391,9 @@ class Transcription:
             else:
                 T = ph.duration_spec
             durations.append(T)
+        for ph in ocp.phases:
+            if ("t_start", ph.index) in self.blocks:
+                put(("t_start", ph.index), [t0 + sum(durations[:ph.index])])
         for p in ocp.parameters:
             val = previous.parameter(p.name) if previous is not None and p.name in previous.parameters else p.guess
             put(("param", p.name), self._default_guess(p) if val is None else val)

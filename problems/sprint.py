@@ -555,7 +555,8 @@ def continue_on_off(settings: SprintSettings, source, step_rpm=5.0, model=None, 
                     update_order=True):
     """On/off at ``settings.cadence_rpm`` by continuation in cadence from ``source`` (an on/off
     SprintSolution or StoredOnOff at another cadence) in steps of at most ``step_rpm``, halved
-    after a failed step down to ``min_step_rpm`` (default step / 4).  Returns (problem, solution,
+    after a failed step down to ``min_step_rpm`` (default step / 4) and doubled again after a
+    converged one.  Returns (problem, solution,
     steps); when even the smallest step fails, that failed solution is returned (marked failed).
     ``update_order``: the order update of collapsed phases at the last step.  Measured in the
     committed sweep from 120 rpm: every 5 rpm step up to 155 converged; 155 -> 160, 120 -> 115 and
@@ -582,6 +583,7 @@ def continue_on_off(settings: SprintSettings, source, step_rpm=5.0, model=None, 
             source, c = sol, c_next
             if abs(c - target) < 1e-9:
                 return prob, sol, steps
+            step = min(2 * step, step_rpm)  # a hard stretch of cadence need not last
         elif step / 2 >= min_step - 1e-9:
             step /= 2
         else:

@@ -227,3 +227,34 @@ def test_signal_needs_fixed_node_times_and_good_values():
         ph.set_signal("ref", np.cos)
     with pytest.raises(ValueError, match="lower bound exceeds upper"):
         ph.set_bounds("x", lower=2.0, upper=1.0)
+
+
+@pytest.mark.parametrize("symbolic", ["SX", "MX"])
+def test_chained_free_durations_keep_the_hessian_sparse(symbolic):
+    """Each phase's node times depend on its own (lifted) start time and duration only, so the
+    Hessian of the Lagrangian has no entry between phase 0's duration and phase 2's states
+    (without lifting every later node depends on every earlier duration)."""
+    from ocp.transcription import Transcription
+    ocp = OptimalControlProblem("chain")
+    phases, xs = [], []
+    for k in range(3):
+        ph = ocp.add_phase(Free(0.1, 2.0, 0.5), 3, "radau3", name=f"p{k}")
+        x = ph.state("x", initial=1.0 if k == 0 else None)
+        ph.dynamics({x: -ph.time * x})  # time-varying: node times enter nonlinearly
+        phases.append(ph)
+        xs.append(x)
+    ocp.constraint(sum(ph.duration for ph in phases) - 1.5)
+    ocp.minimize(-phases[-1].final(xs[-1]))
+    tr = Transcription(ocp, symbolic)
+    lam = tr.X.sym("lam", tr.g.shape[0])
+    H = ca.Function("H", [tr.w, lam], [ca.hessian(tr.f + ca.dot(lam, tr.g), tr.w)[0]])
+    sp = H.sparsity_out(0)
+    t0_col = tr.blocks[("T", 0)][0]
+    start, rows, cols, _ = tr.blocks[(2, "x")]
+    coupled = [sp.has_nz(t0_col, j) for j in range(start, start + rows * cols)]
+    assert not any(coupled)
+    own = tr.blocks[("T", 2)][0]
+    assert any(sp.has_nz(own, j) for j in range(start, start + rows * cols))
+    sol = IpoptSolver(symbolic=symbolic).solve(ocp)
+    assert sol.success
+    assert sol.phase("p1").start_time == pytest.approx(sol.durations[0], abs=1e-9)
