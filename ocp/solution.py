@@ -185,6 +185,12 @@ class Solution:
                 f"{self.iterations} iterations); its trajectory is not an optimum. Call "
                 f"solution.unseal() to inspect it anyway.")
 
+    @property
+    def nlp_vector(self):
+        """The scaled NLP variables as solved: store them to start a later solve of the same
+        problem exactly here (``solver.solve(problem, guess=vector)``)."""
+        return self._w.copy()
+
     def unseal(self):
         self._sealed = False
         return self

@@ -23,7 +23,7 @@ class IpoptSolver:
     """
 
     def __init__(self, tol=1e-8, max_iter=3000, linear_solver="mumps", hessian="exact",
-                 print_level=0, expand=False, mu_strategy="adaptive", symbolic="MX", options=None):
+                 print_level=0, expand=False, mu_strategy="adaptive", symbolic="MX", options=None, warm_start=False):
         if hessian not in ("exact", "limited-memory"):
             raise ValueError("hessian must be 'exact' or 'limited-memory'.")
         self.tol, self.max_iter, self.linear_solver = tol, max_iter, linear_solver
@@ -31,6 +31,8 @@ class IpoptSolver:
         self.symbolic = symbolic
         # adaptive barrier update: far fewer iterations on our stiff muscle problems than monotone
         self.options = {"mu_strategy": mu_strategy, **dict(options or {})}
+        if warm_start:  # primal and dual start from a neighbouring optimum (continuation)
+            self.options.setdefault("warm_start_init_point", "yes")
 
     def _key(self):
         return (self.tol, self.max_iter, self.linear_solver, self.hessian, self.print_level, self.expand, self.symbolic,
@@ -53,17 +55,33 @@ class IpoptSolver:
             problem._nlp_cache = (tr, self._key(), solver, time.perf_counter() - t)
         return problem._nlp_cache
 
-    def solve(self, problem, guess=None) -> Solution:
-        """Solve; ``guess`` may be a previous Solution (resampled onto this mesh)."""
+    def accepts(self, problem, multipliers):
+        """Whether (lam_x, lam_g) fit this problem's NLP (sizes), e.g. after a change of model."""
+        tr = self.build(problem)[0]
+        return len(multipliers[0]) == tr.w.shape[0] and len(multipliers[1]) == tr.lbg.size
+
+    def solve(self, problem, guess=None, multipliers=None) -> Solution:
+        """Solve; ``guess`` may be a previous Solution (resampled onto this mesh) or a stored NLP
+        vector.  ``multipliers``: (lam_x, lam_g) of a solve of an NLP of the same size (a neighbour
+        in a continuation), passed to IPOPT as its start; use with ``warm_start=True``."""
         tr, _, solver, build_time = self.build(problem)
         w0 = tr.initial_guess(guess)
         consts = tr.constant_values()
         t = time.perf_counter()
         lbw, ubw = tr.bounds()
-        res = solver(x0=w0, lbx=lbw, ubx=ubw, lbg=tr.lbg, ubg=tr.ubg, p=consts)
+        start = {}
+        if multipliers is not None:
+            lam_x, lam_g = (np.asarray(m, float).ravel() for m in multipliers)
+            if lam_x.size != w0.size or lam_g.size != tr.lbg.size:
+                raise ValueError(f"multipliers of an NLP with {lam_x.size} variables and {lam_g.size} constraints "
+                                 f"cannot start one with {w0.size} and {tr.lbg.size}.")
+            start = {"lam_x0": lam_x, "lam_g0": lam_g}
+        res = solver(x0=w0, lbx=lbw, ubx=ubw, lbg=tr.lbg, ubg=tr.ubg, p=consts, **start)
         stats = dict(solver.stats())
         stats.setdefault("t_wall_total", time.perf_counter() - t)
         stats["build_time_s"] = build_time
         w = np.array(res["x"]).ravel()
         obj = float(res["f"]) * problem.objective[1]
-        return Solution(problem, tr, w, stats, obj, consts)
+        sol = Solution(problem, tr, w, stats, obj, consts)
+        sol.multipliers = (np.array(res["lam_x"]).ravel(), np.array(res["lam_g"]).ravel())
+        return sol

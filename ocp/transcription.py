@@ -363,7 +363,14 @@ class Transcription:
         return start + durations[i] * lay.state_grid, start + durations[i] * lay.control_grid
 
     def initial_guess(self, previous=None):
+        """The scaled NLP start: from the problem's guesses, a previous Solution (resampled), or a
+        stored NLP vector of this transcription (an array of its length)."""
         ocp = self.ocp
+        if isinstance(previous, np.ndarray):
+            if previous.shape != (self._offset,):
+                raise ValueError(f"a stored NLP vector must have {self._offset} values, got {previous.shape}.")
+            lbw, ubw = self.bounds()
+            return np.clip(previous, lbw, ubw)
         w0 = np.zeros(self._offset)
 
         def put(key, values):

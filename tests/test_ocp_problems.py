@@ -258,3 +258,20 @@ def test_chained_free_durations_keep_the_hessian_sparse(symbolic):
     sol = IpoptSolver(symbolic=symbolic).solve(ocp)
     assert sol.success
     assert sol.phase("p1").start_time == pytest.approx(sol.durations[0], abs=1e-9)
+
+
+def test_restart_from_a_stored_vector_and_multipliers():
+    """An optimum's NLP vector (and multipliers, warm start) start the same problem at the optimum;
+    vectors or multipliers of another size are refused."""
+    ocp = bang_bang()
+    sol = IpoptSolver().solve(ocp)
+    again = IpoptSolver().solve(ocp, guess=sol.nlp_vector)
+    assert again.success and again.objective == pytest.approx(2.0, abs=1e-6)
+    warm = IpoptSolver(warm_start=True, mu_strategy="monotone", options={"mu_init": 1e-9})
+    hot = warm.solve(ocp, guess=sol.nlp_vector, multipliers=sol.multipliers)
+    assert hot.success and hot.iterations <= 3
+    with pytest.raises(ValueError, match="stored NLP vector"):
+        IpoptSolver().solve(ocp, guess=sol.nlp_vector[:-1])
+    with pytest.raises(ValueError, match="multipliers"):
+        warm.solve(ocp, guess=sol.nlp_vector, multipliers=(sol.multipliers[0][:-1], sol.multipliers[1]))
+    assert warm.accepts(ocp, sol.multipliers) and not warm.accepts(ocp, (sol.multipliers[0][:-1], sol.multipliers[1]))
