@@ -307,6 +307,8 @@ class OptimalControlProblem:
         self.objective = None
         self.periodic_states: dict = {}
         self._transcription = None
+        # a variable for each phase's start time when earlier durations are free (sparser Hessian)
+        self.lift_phase_times = True
 
     def add_phase(self, duration, intervals=30, scheme=None, name=None, link=True) -> Phase:
         """A phase that starts where the previous one ends.  ``link``: states with equal names

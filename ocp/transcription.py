@@ -135,13 +135,14 @@ class Transcription:
             offset += c.size
 
         t_start = t0
-        times_free = isinstance(ocp.start_time_spec, Free)
+        times_free = isinstance(ocp.start_time_spec, Free) and ocp.lift_phase_times
         self.phase_values = []
         for ph in ocp.phases:
             if times_free and ph.index > 0:
                 # a lifted start time per phase: each node's time then depends on two variables
                 # (this start, this duration) instead of t0 and every duration before it, which
-                # keeps the Hessian sparse (on/off sprint, 16 phases: ~7x cheaper to evaluate)
+                # keeps the Hessian sparse (on/off sprint, 16 phases: Hessian 2.3x cheaper per
+                # evaluation); ocp.lift_phase_times = False keeps the chained sums
                 lifted, self.blocks[("t_start", ph.index)] = self._new_block(
                     f"t_start_{ph.name}", 1, 1, lambda: (-np.inf, np.inf), 1.0)
                 self._constrain(lifted - t_start, 0.0, 0.0)
@@ -158,7 +159,7 @@ class Transcription:
                 placeholder_syms.append(sym)
                 placeholder_vals.append(X[:, 0] if where == "initial" else X[:, -1])
             t_start = t_start + vals["T"]
-            times_free = times_free or isinstance(ph.duration_spec, Free)
+            times_free = ocp.lift_phase_times and (times_free or isinstance(ph.duration_spec, Free))
 
         # phase links and periodicity
         for prev, ph in zip(ocp.phases[:-1], ocp.phases[1:]):

@@ -52,11 +52,19 @@ class SprintSettings:
     # model without activation dynamics: Hatze's m raised by these factors before gamma = STIM
     # (at 120 rpm: each step converged up to x 16, 1501 W; x 32, or gamma = STIM from x 16, did not)
     hatze_rate_factors: tuple = (2.0, 4.0, 8.0, 16.0)
+    # continuation from the standard model to the one without activation dynamics: the active
+    # state is driven by (1 - blend) gamma + blend STIM; at 1 the gamma states no longer act
+    stim_blend: float = 0.0
+    # continued on/off: phases shorter than this fraction of the cycle keep their length (see
+    # build_on_off's ``frozen``); None frees them all
+    collapsed_phase_tol: float | None = 1e-4
     max_reach: float = 0.98  # hip-ankle distance / (thigh + shank); active in the 120 rpm free optimum
 
     def __post_init__(self):
         if not (np.isfinite(self.cadence_rpm) and self.cadence_rpm > 0):
             raise ValueError(f"cadence must be > 0 rpm, got {self.cadence_rpm}.")
+        if not 0.0 <= self.stim_blend <= 1.0:
+            raise ValueError(f"stim_blend must lie in [0, 1], got {self.stim_blend}.")
         if self.intervals < 16:
             raise ValueError(f"intervals must be >= 16 (one per on/off phase), got {self.intervals}.")
 
@@ -87,6 +95,12 @@ class IsokineticSprint:
         seeded = dict(tol=s.tol, max_iter=s.max_iter, mu_strategy="monotone",
                       options={"mu_init": 1e-5, "bound_push": 1e-9, "bound_frac": 1e-9})
         self.seeded_solver = IpoptSolver(symbolic="MX", **seeded)
+        # continuation steps that also start from the neighbour's multipliers (same NLP layout):
+        # 107.5 -> 106.25 rpm took 43 iterations instead of 305
+        warm = {"warm_start_bound_push": 1e-9, "warm_start_bound_frac": 1e-9, "warm_start_mult_bound_push": 1e-9,
+                "warm_start_slack_bound_push": 1e-9, "warm_start_slack_bound_frac": 1e-9}
+        self.warm_solver = IpoptSolver(symbolic="MX", warm_start=True,
+                                       **dict(seeded, options={**seeded["options"], **warm}))
         self.seeded_free_solver = IpoptSolver(symbolic="SX", **seeded)
         self._functions = self._build_functions()
 
@@ -182,6 +196,8 @@ class IsokineticSprint:
         if s.activation_dynamics:
             g = ph.state("gamma_rel", 0.0, 1.0, size=n, guess=guess.get("gamma_rel"))
             ph.dynamics([(g, self.model.muscles.activation_dynamics.m * (stim - g))])
+            if s.stim_blend:
+                g = (1.0 - s.stim_blend) * g + s.stim_blend * stim
         else:
             g = stim
         args = (ph.time, phi, w, lce, v, g)
@@ -215,12 +231,14 @@ class IsokineticSprint:
         ocp.maximize(ocp.sprint_power - cost * self.settings.power_scale_W, scale=self.settings.power_scale_W)
         return ocp
 
-    def build_on_off(self, events, guess=None, intervals=None, layout=None):
+    def build_on_off(self, events, guess=None, intervals=None, layout=None, frozen=()):
         """``events``: list of (time [s], muscle index, +1 on / -1 off), sorted, within one period
         starting at the first event.  Phase k runs from event k to event k+1 (the last to the
         first + period) with the pattern that holds between them.  ``layout``: (durations [s],
         mesh intervals) per phase to guess and mesh them as a neighbour's optimum did (default:
-        the event spacing, each phase widened to >= 1 % of the cycle, intervals in proportion)."""
+        the event spacing, each phase widened to >= 1 % of the cycle, intervals in proportion).
+        ``frozen``: indices of phases whose duration stays at its layout value (collapsed phases:
+        free, their zero-length bound leaves IPOPT a degenerate problem)."""
         P, n = self.period, self.n
         N = intervals or self.settings.intervals
         t0 = events[0][0]
@@ -237,7 +255,8 @@ class IsokineticSprint:
         total = 0
         phases = []
         for k, (pat, d, cnt) in enumerate(zip(patterns, d_guess, counts)):
-            ph = ocp.add_phase(Free(0.0, P, float(d)), int(cnt), self.settings.scheme, name=f"p{k}")
+            duration = Free(float(d), float(d), float(d)) if k in frozen else Free(0.0, P, float(d))
+            ph = ocp.add_phase(duration, int(cnt), self.settings.scheme, name=f"p{k}")
             total = total + ph.integral(self._declare(ph, ca.DM(pat), guess))
             phases.append(ph)
         ocp.constraint((sum(ph.duration for ph in phases) - P) / P)
@@ -419,9 +438,9 @@ class IsokineticSprint:
         return work / P
 
     # ------------------------------------------------------------------ solve
-    def _solve(self, kind, ocp, guess=None, solver=None):
+    def _solve(self, kind, ocp, guess=None, solver=None, multipliers=None):
         t0 = time.perf_counter()
-        sol = (solver or self.solver).solve(ocp, guess=guess)
+        sol = (solver or self.solver).solve(ocp, guess=guess, multipliers=multipliers)
         return SprintSolution(kind, self, ocp, sol, time.perf_counter() - t0)
 
     def solve_free(self, intervals=None, guess=None):
@@ -493,9 +512,13 @@ class IsokineticSprint:
         """On/off seeded by the free-STIM optimum; collapsed phases trigger an order update."""
         events = self.events_from_free(free)
         ocp = self.build_on_off(events, intervals=intervals)
+        # from this rough start (phases widened to 1 % of the cycle) lifted phase start times did not
+        # converge in 2000 iterations at 120 rpm, where the chained times converge in 112; continued
+        # problems, which start near an optimum, keep the lifting (120 -> 125 rpm: 51 vs 84 iterations)
+        ocp.lift_phase_times = False
         best = self._solve("on_off", ocp, guess=_CycleGuess(free.solution, ocp.sprint_phase_guess, self.period),
                            solver=self.seeded_solver)
-        return self._update_order(best, intervals)
+        return self._update_order(best)
 
     def refine_on_off(self, on_off: "SprintSolution", factor=2):
         """The on/off optimum solved again on a mesh ``factor`` times finer (each phase's intervals
@@ -513,13 +536,23 @@ class IsokineticSprint:
         r = self.period / source.period
         events = [(t * r, i, sign) for t, i, sign in source.solved_events()]
         durations, counts = source.phase_layout()
+        durations = np.asarray(durations, float)
+        tol = self.settings.collapsed_phase_tol
+        frozen = () if tol is None else tuple(int(k) for k in np.flatnonzero(durations < tol * source.period))
+        # a collapsed phase keeps a tiny length (a zero-length phase has no time to interpolate in)
+        durations = np.where(durations < 1e-7 * source.period, 1e-7 * source.period, durations)
         # the neighbour's own phase durations and mesh: its nodes land where these nodes are
-        ocp = self.build_on_off(events, layout=(np.asarray(durations) * r, [mesh_factor * k for k in counts]))
+        ocp = self.build_on_off(events, layout=(durations * r, [mesh_factor * k for k in counts]), frozen=frozen)
         guess = _CycleGuess(source.solution, ocp.sprint_phase_guess, self.period, time_scale=r)
-        sol = self._solve("on_off", ocp, guess=guess, solver=self.seeded_solver)
-        return self._update_order(sol, intervals) if update_order else sol
+        lam = getattr(source, "multipliers", None) if mesh_factor == 1 else None
+        if lam is not None and self.warm_solver.accepts(ocp, lam):
+            # no cold retry after a failed warm one: 105 rpm failed both ways (400 iterations each)
+            sol = self._solve("on_off", ocp, guess=guess, solver=self.warm_solver, multipliers=lam)
+        else:
+            sol = self._solve("on_off", ocp, guess=guess, solver=self.seeded_solver)
+        return self._update_order(sol) if update_order else sol
 
-    def _update_order(self, best, intervals):
+    def _update_order(self, best):
         history = [best.summary()]
         for _ in range(self.settings.swap_rounds):
             if not best.success:
@@ -527,8 +560,11 @@ class IsokineticSprint:
             swapped = best.swapped_events()
             if swapped is None:
                 break
-            trial = self._solve("on_off", self.build_on_off(swapped, intervals=intervals), guess=best.solution,
-                                solver=self.seeded_solver)
+            # the optimum's own layout and nodes: only the collapsed phase changes its pattern (at
+            # 110 rpm this trial did not converge in 400 iterations either, nor with the default layout)
+            ocp = self.build_on_off(swapped, layout=best.phase_layout())
+            guess = _CycleGuess(best.solution, ocp.sprint_phase_guess, self.period)
+            trial = self._solve("on_off", ocp, guess=guess, solver=self.seeded_solver)
             history.append(trial.summary())
             if trial.success and trial.mean_power > best.mean_power + 1e-6 * abs(best.mean_power):
                 best = trial
@@ -555,7 +591,7 @@ def continue_on_off(settings: SprintSettings, source, step_rpm=5.0, model=None, 
                     update_order=True):
     """On/off at ``settings.cadence_rpm`` by continuation in cadence from ``source`` (an on/off
     SprintSolution or StoredOnOff at another cadence) in steps of at most ``step_rpm``, halved
-    after a failed step down to ``min_step_rpm`` (default step / 4) and doubled again after a
+    after a failed step down to ``min_step_rpm`` (default step / 8) and doubled again after a
     converged one.  Returns (problem, solution,
     steps); when even the smallest step fails, that failed solution is returned (marked failed).
     ``update_order``: the order update of collapsed phases at the last step.  Measured in the
@@ -563,7 +599,7 @@ def continue_on_off(settings: SprintSettings, source, step_rpm=5.0, model=None, 
     110 -> 105 failed in 400 iterations, and smaller steps (down to 1.25 rpm) converged."""
     if not step_rpm > 0:
         raise ValueError(f"step_rpm must be > 0, got {step_rpm}.")
-    min_step = step_rpm / 4 if min_step_rpm is None else min_step_rpm
+    min_step = step_rpm / 8 if min_step_rpm is None else min_step_rpm
     c, target = source.cadence_rpm, settings.cadence_rpm
     step = step_rpm
     steps, prob, sol = [], None, None
@@ -588,6 +624,39 @@ def continue_on_off(settings: SprintSettings, source, step_rpm=5.0, model=None, 
             step /= 2
         else:
             return prob, sol, steps
+
+
+def continue_to_no_activation(settings: SprintSettings, source, step=0.1, min_step=None, model=None, log=None):
+    """On/off of the model without activation dynamics at ``settings.cadence_rpm`` from a standard
+    model's on/off optimum at the same cadence (``source``: SprintSolution or StoredOnOff): the
+    active state is driven by (1 - blend) gamma + blend STIM, blend stepped from 0 to 1 (halved
+    after a failed step down to ``min_step``, default step / 8; doubled again after a converged
+    one), then the model without gamma states is solved from the blend-1 optimum, where the gamma
+    states no longer act.  Returns (problem, solution, steps)."""
+    if not 0 < step <= 1:
+        raise ValueError(f"step must lie in (0, 1], got {step}.")
+    min_step = step / 8 if min_step is None else min_step
+    std = replace(settings, activation_dynamics=True)
+    blend, h, steps = 0.0, step, []
+    while blend < 1.0 - 1e-12:
+        b = min(1.0, blend + h)
+        prob = IsokineticSprint(replace(std, stim_blend=b), model)
+        sol = prob.solve_on_off_continued(source, update_order=False)
+        steps.append(dict(sol.summary(), stim_blend=b))
+        if log:
+            log(f"    on/off {settings.cadence_rpm:g} rpm, STIM blend {b:.3g}: {sol.status}")
+        if sol.success:
+            source, blend, h = sol, b, min(2 * h, step)
+        elif h / 2 >= min_step - 1e-12:
+            h /= 2
+        else:
+            return prob, sol, steps
+    prob = IsokineticSprint(replace(settings, activation_dynamics=False, stim_blend=0.0), model)
+    sol = prob.solve_on_off_continued(source, update_order=False)
+    steps.append(dict(sol.summary(), stim_blend="gamma = STIM"))
+    if log:
+        log(f"    on/off {settings.cadence_rpm:g} rpm, without activation dynamics: {sol.status}")
+    return prob, sol, steps
 
 
 # ---------------------------------------------------------------------- helpers
@@ -693,8 +762,9 @@ class StoredOnOff:
     5 % F_max between nodes and a 0.15 infeasible start).  Duck-types the parts of a
     SprintSolution that ``solve_on_off_continued`` reads."""
 
-    def __init__(self, cadence_rpm, events, durations, intervals, times, values):
+    def __init__(self, cadence_rpm, events, durations, intervals, times, values, multipliers=None):
         self.cadence_rpm = float(cadence_rpm)
+        self.multipliers = None if multipliers is None else tuple(np.asarray(m, float) for m in multipliers)
         self.period = 60.0 / self.cadence_rpm
         self.events = [(float(t), int(i), int(sign)) for t, i, sign in events]
         self.durations, self.intervals = [float(d) for d in durations], [int(k) for k in intervals]
@@ -717,15 +787,20 @@ class StoredOnOff:
                 times.setdefault(name, []).extend(np.ravel(t).tolist())
                 values.setdefault(name, []).append(np.atleast_2d(v))
         values = {k: np.hstack(v).tolist() for k, v in values.items()}
-        return cls(on_off.cadence_rpm, on_off.solved_events(), *on_off.phase_layout(), times, values)
+        return cls(on_off.cadence_rpm, on_off.solved_events(), *on_off.phase_layout(), times, values,
+                   on_off.multipliers)
 
     def to_dict(self):
-        return {"cadence_rpm": self.cadence_rpm, "events": self.events, "durations_s": self.durations,
-                "intervals": self.intervals, "times": self.solution.times, "values": self.solution.values}
+        d = {"cadence_rpm": self.cadence_rpm, "events": self.events, "durations_s": self.durations,
+             "intervals": self.intervals, "times": self.solution.times, "values": self.solution.values}
+        if self.multipliers is not None:
+            d["multipliers"] = [np.asarray(m).tolist() for m in self.multipliers]
+        return d
 
     @classmethod
     def from_dict(cls, d):
-        return cls(d["cadence_rpm"], d["events"], d["durations_s"], d["intervals"], d["times"], d["values"])
+        return cls(d["cadence_rpm"], d["events"], d["durations_s"], d["intervals"], d["times"], d["values"],
+                   d.get("multipliers"))
 
 
 class _SampledCycle:
@@ -756,6 +831,11 @@ class SprintSolution:
         self.status = solution.status if solution is not None else "not solved"
         self.order_history = []
         self.stages = []
+
+    @property
+    def multipliers(self):
+        """(lam_x, lam_g) of the solve, for a warm start of a neighbour with the same layout."""
+        return getattr(self.solution, "multipliers", None) if self.success else None
 
     def failed_copy(self, kind):
         out = SprintSolution(kind, self.problem, None, None, 0.0)

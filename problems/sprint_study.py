@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .sprint import IsokineticSprint, SprintSettings, StoredOnOff, continue_on_off
+from .sprint import IsokineticSprint, SprintSettings, StoredOnOff, continue_on_off, continue_to_no_activation
 from .sweep import run_sweep
 
 MODELS = {"standard": True, "no_activation_dynamics": False}  # name -> activation dynamics on?
@@ -58,9 +58,14 @@ class SprintStudySettings:
     cadence_step_rpm: float = 5.0
     # IPOPT iterations per continuation step before the step is halved (120 -> 115 rpm took 209)
     continuation_max_iter: int = 400
+    # the order update (swap the events at a collapsed phase, solve again) after a continued point:
+    # off, because in the sweep 110-170 rpm the swapped problem never converged in 400 iterations
+    # (6 of 6 points, 160-330 s each) while collapsed phases stayed at zero length
+    order_update: bool = False
     # the model without activation dynamics is reached from the standard model's on/off at the same
-    # cadence by raising Hatze's rate m by these factors, then setting gamma = STIM
-    hatze_rate_factors: tuple = (2.0, 4.0, 8.0, 16.0, 32.0, 64.0)
+    # cadence by blending STIM into the active state's input in steps of this (see
+    # problems.sprint.continue_to_no_activation); the Hatze-rate homotopy stalled at its first step
+    stim_blend_step: float = 0.1
 
     def __post_init__(self):
         unknown = [m for m in self.models if m not in MODELS]
@@ -92,30 +97,19 @@ def _on_off_from_seed(args, settings, seed, study):
     stored = StoredOnOff.from_dict(seed["on_off_seed"])
     settings = replace(settings, max_iter=study.continuation_max_iter)
     if seed["model"] == args["model"]:
-        return continue_on_off(settings, stored, study.cadence_step_rpm, log=_log)
+        return continue_on_off(settings, stored, study.cadence_step_rpm, log=_log, update_order=study.order_update)
     if seed["model"] != "standard" or args["model"] != "no_activation_dynamics":
         return None
-    # standard -> no activation dynamics: cadence first (standard model), then m up, then gamma = STIM
+    # standard -> no activation dynamics: cadence first (standard model), then the STIM blend
     steps = []
     source = stored
     std = replace(settings, activation_dynamics=True)
     if abs(stored.cadence_rpm - settings.cadence_rpm) > 1e-9:
-        prob, source, steps = continue_on_off(std, stored, study.cadence_step_rpm, log=_log)
+        prob, source, steps = continue_on_off(std, stored, study.cadence_step_rpm, log=_log, update_order=False)
         if not source.success:
             return prob, source, steps
-    base = IsokineticSprint(std)
-    m0 = base.model.muscles.activation_dynamics.m
-    for f in study.hatze_rate_factors:
-        prob = base.with_hatze_rate(m0 * f)
-        sol = prob.solve_on_off_continued(source, update_order=False)
-        steps.append(dict(sol.summary(), hatze_m=m0 * f))
-        if not sol.success:
-            return prob, sol, steps
-        source = sol
-    prob = IsokineticSprint(settings)
-    sol = prob.solve_on_off_continued(source)
-    steps.append(dict(sol.summary(), hatze_m="gamma = STIM"))
-    return prob, sol, steps
+    prob, sol, more = continue_to_no_activation(settings, source, study.stim_blend_step, log=_log)
+    return prob, sol, steps + more
 
 
 def solve_point(args, seed=None, study: "SprintStudySettings | None" = None):
@@ -150,12 +144,11 @@ def solve_point(args, seed=None, study: "SprintStudySettings | None" = None):
             out.update(success=False, status=f"on/off: {on_off.status}", time_s=time.perf_counter() - t0)
             return out
     out.update({"on_off_status": on_off.status, "order_updates": on_off.order_history})
-    bound = prob.solve_free_bound(on_off)
+    # the bound with the full iteration budget (continuation steps have fewer): at 90 rpm it needed
+    # more than 400; if it still fails the on/off optimum stands, without a bound
+    bound = IsokineticSprint(settings, prob.model).solve_free_bound(on_off)
     out.update({"free_bound_status": bound.status, "free_bound_solve_s": bound.solve_time})
-    if not bound.success:
-        out.update(success=False, status=f"free-STIM bound: {bound.status}", time_s=time.perf_counter() - t0)
-        return out
-    out["free_power_W"] = bound.mean_power_legs
+    out["free_power_W"] = bound.mean_power_legs if bound.success else None
     tr = on_off.trajectory(361)
     s = (tr.time_s.to_numpy() - tr.time_s.iloc[0]) / prob.period
     resim = on_off.resimulate()
@@ -174,7 +167,8 @@ def solve_point(args, seed=None, study: "SprintStudySettings | None" = None):
         "muscles": list(prob.model.names),
     })
     out["time_s"] = time.perf_counter() - t0
-    out["progress"] = f"on/off {out['on_off_power_W']:.0f} W (free {out['free_power_W']:.0f} W), {out['time_s']:.0f} s"
+    free = f"free {out['free_power_W']:.0f} W" if bound.success else f"free-STIM bound: {bound.status}"
+    out["progress"] = f"on/off {out['on_off_power_W']:.0f} W ({free}), {out['time_s']:.0f} s"
     return out
 
 

@@ -139,3 +139,31 @@ def test_continuation_step_must_be_positive(solved):
     with pytest.raises(ValueError, match="step_rpm"):
         continue_on_off(SprintSettings(cadence_rpm=125.0), StoredOnOff.of(solved[1]["on_off"]), step_rpm=0)
 
+
+
+def test_stored_seed_carries_the_multipliers(solved):
+    """A neighbour in another process starts from the optimum's multipliers too (warm start)."""
+    import json
+
+    from problems.sprint import StoredOnOff
+
+    on_off = solved[1]["on_off"]
+    back = StoredOnOff.from_dict(json.loads(json.dumps(StoredOnOff.of(on_off).to_dict())))
+    for a, b in zip(back.multipliers, on_off.multipliers):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_stim_blend_step_moves_towards_the_model_without_activation_dynamics(solved):
+    """The first step of the continuation to gamma = STIM (blend 0.1 of STIM in the active
+    state's input) converges from the standard optimum and gains power: a faster active state."""
+    from dataclasses import replace
+
+    from problems.sprint import StoredOnOff
+
+    prob, res = solved
+    p = IsokineticSprint(replace(prob.settings, stim_blend=0.1, max_iter=400))
+    sol = p.solve_on_off_continued(StoredOnOff.of(res["on_off"]), update_order=False)
+    assert sol.success, sol.status
+    assert sol.mean_power > res["on_off"].mean_power
+    with pytest.raises(ValueError, match="stim_blend"):
+        SprintSettings(stim_blend=1.5)
