@@ -16,6 +16,7 @@ run: $(STAMP)
 	$(BIN)/cyclingocp workloop --out results/martin_nichols
 	$(BIN)/cyclingocp demo --out results/demo
 	$(BIN)/cyclingocp sprint --sweep $(SPRINT_SOLVED) --model standard --skip-failed --out results/van_soest
+	$(BIN)/cyclingocp startup --out results/raasch
 
 # the sprint cadences [rpm] whose points are committed in results/van_soest/points (make run
 # regenerates their tables and figures in seconds; each missing point costs 4-25 min)

@@ -51,6 +51,14 @@ def main(argv=None):
                     help="keep points stored as failed instead of solving them again (and exit 0 with them)")
     sp.add_argument("--out", default="results/van_soest", help="output folder (default: results/van_soest); "
                                                                "finished points in <out>/points are reused")
+    st = sub.add_parser("startup", help="Raasch et al. 1997: two-leg maximum-speed start-up from rest, the optimal "
+                        "excitations and the four-group phase-controlled strategy")
+    st.add_argument("--duration", type=float, default=2.0, help="fixed time [s] whose crank progress is maximised "
+                    "(default 2: about 2.7 revolutions)")
+    st.add_argument("--intervals", type=int, default=60, help="mesh intervals over the start (default 60)")
+    st.add_argument("--force", action="store_true", help="solve anew even where a stored optimum of the same "
+                    "settings exists (default: re-solve from it, a few iterations)")
+    st.add_argument("--out", default="results/raasch", help="output folder (default: results/raasch)")
     e = sub.add_parser("emg", help="compare optimal onsets/offsets with EMG timing from a CSV")
     e.add_argument("emg_csv", help="CSV with columns muscle, onset_deg, offset_deg [, source, cadence]")
     e.add_argument("--study", default="results/martin_nichols/muscles.csv",
@@ -109,6 +117,16 @@ def main(argv=None):
             print(f"failed points (status in {args.out}/power_cadence.csv): {', '.join(summary['failed_points'])}")
         # --skip-failed regenerates from disk: stored failures are reported, not new errors
         return 0 if args.skip_failed or not summary["failed_points"] else 1
+    if args.command == "startup":
+        from .startup import StartupSettings
+        from .startup_study import run_startup
+
+        try:
+            settings = StartupSettings(duration_s=args.duration, intervals=args.intervals)
+        except ValueError as exc:
+            p.error(str(exc))
+        summary = run_startup(settings, args.out, force=args.force)
+        return 0 if all(s["success"] for s in summary["strategies"].values()) else 1
     if args.command == "emg":
         from .emg import compare_emg
 

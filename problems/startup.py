@@ -3,13 +3,13 @@
 From rest (all muscles off, right crank 90 deg before TDC), maximise crank progress in a fixed time
 with free excitations u in [0, 1] of the 9 sets of each leg (:mod:`problems.two_leg_crank`).
 States: crank and foot angles and velocities, l_M/l_opt, activation; algebraic: normalised fibre
-velocities (implicit muscle dynamics: force equilibrium as a path constraint).
+velocities and the accelerations of the three coordinates.  Muscle and skeletal dynamics are both
+implicit (force equilibrium, M(s) s'' - rhs = 0 as path constraints): no matrix solve in the graph.
 
-Status: NOT WORKING YET (issue 4, section 3).  The problem builds (40 intervals: 23 s, SX) but
-IPOPT from :meth:`StartupProblem.ramp_guess` did not converge: after 300 iterations (1 s each)
-the constraint violation was still 2.9.  Not wired to the command line; the next steps are a
-consistent guess (a forward simulation that does not extend a knee) and cheaper per-node
-functions (the two-leg accelerations are 8,400 SX instructions per node).
+Convergence by construction: the first stage adds reserve moments on the three coordinates, and its
+guess (a ramp of the crank, a foot profile, the muscles simulated along that motion) satisfies every
+constraint because the reserves take exactly the guess's dynamic mismatch; later stages raise the
+reserves' penalty and finally fix them at zero (bounds and a constant: one compiled NLP).
 """
 from __future__ import annotations
 
@@ -19,9 +19,27 @@ from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
+from scipy.integrate import solve_ivp
 
 from ocp import IpoptSolver, OptimalControlProblem
-from .two_leg_crank import ForwardModel, TwoLegCrank
+from .two_leg_crank import FOUR_GROUPS, LEGS, MUSCLE_SETS, ForwardModel, TwoLegCrank
+
+STRATEGIES = ("optimal", "four_group")
+
+
+def four_group_map():
+    """(A, b) with excitation = A g + b for the phase-controlled strategy of Raasch et al.: g = (e, t)
+    in [0, 1]; the right leg's E group gets e and F 1 - e, the left leg the reverse (contralateral
+    alternation); T gets t, B 1 - t, likewise mirrored on the left."""
+    n = len(MUSCLE_SETS)
+    A, b = np.zeros((2 * n, 2)), np.zeros(2 * n)
+    for leg in (0, 1):
+        for group, col, sign in (("E", 0, 1), ("F", 0, -1), ("T", 1, 1), ("B", 1, -1)):
+            s = sign if leg == 0 else -sign
+            for m in FOUR_GROUPS[group]:
+                i = leg * n + MUSCLE_SETS.index(m)
+                A[i, col], b[i] = s, (0.0 if s > 0 else 1.0)
+    return A, b
 
 
 @dataclass(frozen=True)
@@ -29,18 +47,26 @@ class StartupSettings:
     """Settings of the start-up problem (defaults: Raasch et al. 1997 where they apply)."""
 
     duration_s: float = 2.0  # fixed time [s]; the optimum should complete about two revolutions in it
-    intervals: int = 100
+    intervals: int = 60  # 33 ms at 2 s; crank progress 16.97 rad at 40 intervals, 17.07 at 60 (+0.6 %)
     scheme: str = "radau3"
     start_crank_deg: float = -90.0  # right crank 90 deg before top dead centre
     tol: float = 1e-6
     max_iter: int = 1000
     max_reach: float = 0.98  # hip-ankle distance / (thigh + shank): keeps each knee >= ~20 deg from extension
+    guess_excitation: float = 0.3  # constant excitation of every set in the first guess
+    # [rad/s^2] of the first guess's crank ramp: two revolutions in 2 s (the optimum: ~2.7)
+    guess_crank_acceleration: float = 2 * math.pi
+    # penalty [1/(N m)^2] of the reserve moments in the continuation stages; then they are fixed at 0
+    reserve_weights: tuple = (1e-3, 1e-1)
+    reserve_limit_Nm: float = 500.0
 
     def __post_init__(self):
         if not (np.isfinite(self.duration_s) and self.duration_s > 0):
             raise ValueError(f"duration_s must be > 0 s, got {self.duration_s}.")
         if self.intervals < 4:
             raise ValueError(f"intervals must be >= 4, got {self.intervals}.")
+        if not 0.0 <= self.guess_excitation <= 1.0:
+            raise ValueError(f"guess_excitation must lie in [0, 1], got {self.guess_excitation}.")
 
 
 class StartupProblem:
@@ -48,17 +74,24 @@ class StartupProblem:
         self.settings = settings or StartupSettings()
         self.model = model or TwoLegCrank()
         self.forward = ForwardModel(self.model)
-        self.solver = IpoptSolver(tol=self.settings.tol, max_iter=self.settings.max_iter, symbolic="SX")
+        s = self.settings
+        self.solver = IpoptSolver(tol=s.tol, max_iter=s.max_iter, symbolic="SX")
+        self._ocp = None
 
     def rest_state(self):
         return self.forward.rest_state(math.radians(self.settings.start_crank_deg))
 
-    def build(self, guess=None):
+    def build(self, guess=None, strategy="optimal"):
+        """One NLP for every stage: reserves (bounds) and their weight (a constant) change per stage.
+        ``strategy``: 'optimal' (18 free excitations) or 'four_group' (two free group signals, the
+        excitations tied as :func:`four_group_map` says)."""
+        if strategy not in STRATEGIES:
+            raise ValueError(f"strategy must be one of {STRATEGIES}, got {strategy!r}.")
         s_, m = self.settings, self.model
         n2 = m.n_muscles
         F = m.functions
         x0 = self.rest_state()
-        guess = guess or self.ramp_guess(x0)
+        guess = self.consistent_guess(x0) if guess is None else guess
         ocp = OptimalControlProblem("startup")
         ph = ocp.add_phase(s_.duration_s, s_.intervals, s_.scheme, name="startup")
         crank = ph.state("crank_angle", -10.0, 60.0, initial=x0[0], guess=guess.get("crank_angle"))
@@ -70,47 +103,283 @@ class StartupProblem:
         lce = ph.state("lce_rel", 0.3, 1.8, size=n2, initial=x0[6:6 + n2], guess=guess.get("lce_rel"))
         act = ph.state("activation", 0.0, 1.0, size=n2, initial=np.zeros(n2), guess=guess.get("activation"))
         v = ph.algebraic("v_rel", -1.5, 1.5, size=n2, scale=0.5, guess=guess.get("v_rel", 0.0))
-        u = ph.control("excitation", 0.0, 1.0, size=n2, piecewise_constant=True, guess=guess.get("excitation", 0.3))
-        s = ca.vertcat(crank, feet)
-        sd = ca.vertcat(crank_w, feet_w)
-        sdd = F["accelerations"](s, sd, lce, v, act)
+        sdd = ph.algebraic("accelerations", -2000.0, 2000.0, size=3, scale=100.0, guess=guess.get("accelerations"))
+        if strategy == "optimal":
+            u = ph.control("excitation", 0.0, 1.0, size=n2, piecewise_constant=True,
+                           guess=guess.get("excitation", s_.guess_excitation))
+        else:
+            A, b = four_group_map()
+            groups = ph.control("group_excitation", 0.0, 1.0, size=2, piecewise_constant=True,
+                                guess=guess.get("group_excitation", 0.5))
+            u = ca.mtimes(ca.DM(A), groups) + ca.DM(b)
+        lim = s_.reserve_limit_Nm
+        reserve = ph.control("reserve", -lim, lim, size=3, scale=10.0, guess=guess.get("reserve", 0.0))
+        weight = ocp.constant("reserve_weight", s_.reserve_weights[0] if s_.reserve_weights else 0.0)
+        q, qd = ca.vertcat(crank, feet), ca.vertcat(crank_w, feet_w)
         vmax = np.tile(m.muscles.max_contraction_velocity, 2)
-        ph.dynamics([(crank, crank_w), (feet, sd[1:3]), (crank_w, sdd[0]), (feet_w, sdd[1:3]),
+        ph.dynamics([(crank, crank_w), (feet, feet_w), (crank_w, sdd[0]), (feet_w, sdd[1:3]),
                      (lce, v * vmax), (act, m.muscles.activation_dynamics.derivative(u, act))])
-        ph.path_constraint(F["equilibrium"](s, sd, lce, v, act))
-        ph.path_constraint(F["reach"](s), lower=0.3, upper=s_.max_reach)
+        ph.path_constraint(F["dynamics_residual"](q, qd, lce, v, act, sdd) - reserve, scale=10.0)
+        ph.path_constraint(F["equilibrium"](q, qd, lce, v, act))
+        ph.path_constraint(F["reach"](q), lower=0.3, upper=s_.max_reach)
+        ocp.excitation_expr = u
+        ocp.strategy = strategy
         ocp.crank_progress = ph.final(crank) - x0[0]
-        ocp.maximize(ocp.crank_progress, scale=4 * math.pi)
+        ocp.reserve_cost = weight * ph.integral(ca.sumsqr(reserve)) / s_.duration_s
+        ocp.maximize(ocp.crank_progress / (4 * math.pi) - ocp.reserve_cost)
         return ocp
 
     def ramp_guess(self, x0):
-        """Crank angle on a constant-acceleration ramp of two revolutions, the feet (blended from the
+        """Crank angle on a constant-acceleration ramp (``guess_crank_acceleration``), the feet (blended from the
         rest posture) on a foot profile of the sprint model's form that keeps both knees clear of
         the reach bound (mean 140, amplitude 20 deg: reach <= 0.961; the sprint's own 150/15 profile
-        reaches 0.982 near bottom dead centre), fibres at rest length."""
+        reaches 0.982 near bottom dead centre)."""
         from .van_soest_casius import reference_foot_angle
 
         T = self.settings.duration_s
-        alpha = 2 * (4 * math.pi) / T ** 2
-        n2 = self.model.n_muscles
+        alpha = self.settings.guess_crank_acceleration
 
         def crank(t):
-            return x0[0] + 0.5 * alpha * t ** 2
+            return x0[0] + 0.5 * alpha * max(t, 0.0) ** 2
 
         def feet(t):
             th = crank(t)
-            blend = min(1.0, t / (0.1 * T))
+            tau = min(1.0, max(t, 0.0) / (0.1 * T))
+            blend = tau ** 3 * (10 - 15 * tau + 6 * tau ** 2)  # starts and ends with zero rate and acceleration
             ref = np.array([reference_foot_angle(th, 140.0, 20.0), reference_foot_angle(th + math.pi, 140.0, 20.0)])
             return (1 - blend) * x0[1:3] + blend * ref
 
-        def feet_rate(t, h=1e-5):
-            return (feet(t + h) - feet(max(t - h, 0.0))) / (t + h - max(t - h, 0.0))
-        return {"crank_angle": crank, "crank_velocity": lambda t: alpha * t, "foot_angles": feet,
-                "foot_velocities": feet_rate, "lce_rel": x0[6:6 + n2], "activation": 0.3, "excitation": 0.3,
-                "v_rel": 0.0}
+        def rate(f, t, h=1e-5):  # central differences (the blend makes every function smooth at t = 0)
+            return (f(t + h) - f(t - h)) / (2 * h)
 
-    def solve(self, guess=None):
-        ocp = self.build(guess)
+        return {"crank_angle": crank, "crank_velocity": lambda t: alpha * t, "foot_angles": feet,
+                "foot_velocities": lambda t: rate(feet, t),
+                "accelerations": lambda t: np.concatenate([[alpha], rate(lambda tt: rate(feet, tt), t, 1e-4)])}
+
+    def consistent_guess(self, x0, samples=401, excitation=None):
+        """The ramp motion, the muscles simulated along it (constant ``guess_excitation``, scipy
+        LSODA, fibre velocity from each muscle's force equilibrium) and the reserve moments that
+        make the motion satisfy the equations of motion: every constraint holds at the start."""
+        g = self.ramp_guess(x0)
+        m, n2, fw = self.model, self.model.n_muscles, self.forward
+        u_guess = self.settings.guess_excitation if excitation is None else float(excitation)
+        T, u = self.settings.duration_s, np.full(n2, u_guess)
+        vmax = np.tile(m.muscles.max_contraction_velocity, 2)
+        act_dyn = m.muscles.activation_dynamics
+
+        def kin(t):
+            return np.concatenate([[g["crank_angle"](t)], g["foot_angles"](t)]), \
+                np.concatenate([[g["crank_velocity"](t)], g["foot_velocities"](t)])
+
+        def rhs(t, y):
+            s, sd = kin(t)
+            lce, a = y[:n2], y[n2:]
+            v = fw.fibre_velocity(s, sd, lce, a)
+            return np.concatenate([v * vmax, np.array(act_dyn.derivative(u, a)).ravel()])
+
+        ts = np.linspace(0.0, T, samples)
+        r = solve_ivp(rhs, (0.0, T), np.concatenate([x0[6:6 + n2], np.zeros(n2)]), method="LSODA",
+                      t_eval=ts, rtol=1e-6, atol=1e-8, max_step=T / 200)
+        if not r.success:
+            raise RuntimeError(f"start-up guess: the muscles could not be simulated along the ramp ({r.message}).")
+        lce, act = r.y[:n2], r.y[n2:]
+        v = np.zeros((n2, samples))
+        reserve = np.zeros((3, samples))
+        for k, t in enumerate(ts):
+            s, sd = kin(t)
+            v[:, k] = fw.fibre_velocity(s, sd, lce[:, k], act[:, k])
+            reserve[:, k] = np.array(m.functions["dynamics_residual"](s, sd, lce[:, k], v[:, k], act[:, k],
+                                                                       g["accelerations"](t))).ravel()
+
+        def interp(arr):
+            return lambda t: np.array([np.interp(t, ts, row) for row in arr])
+        return dict(g, lce_rel=interp(lce), activation=interp(act), v_rel=interp(v), reserve=interp(reserve),
+                    excitation=u_guess, group_excitation=u_guess)
+
+    def solve(self, guess=None, strategy="optimal", log=None):
+        """The continuation stages (reserve weights, then reserves fixed at zero), each seeded by the
+        last: a :class:`StartupSolution`.  A failed stage stops the chain; the result is then marked
+        failed (its status says which stage)."""
+        s_ = self.settings
+        if guess is None and strategy == "four_group":  # the guess's constant excitation must fit the map
+            guess = self.consistent_guess(self.rest_state(), excitation=0.5)
+        ocp = self.build(guess, strategy)
+        stages = [("reserve_weight", w) for w in s_.reserve_weights] + [("no_reserve", 0.0)]
+        sol, history = None, []
+        for name, w in stages:
+            ocp.set_constant("reserve_weight", w)
+            if name == "no_reserve":
+                ocp.phases[0].set_bounds("reserve", 0.0, 0.0)
+            t0 = time.perf_counter()
+            sol = self.solver.solve(ocp, guess=sol)
+            info = dict(stage=name, weight=w, status=sol.status, iterations=sol.stats.get("iter_count"),
+                        solve_s=time.perf_counter() - t0)
+            if sol.success:
+                info["crank_progress_rad"] = float(sol.value(ocp.crank_progress))
+            history.append(info)
+            if log:
+                log(f"start-up ({strategy}) stage {name} (weight {w:g}): {sol.status}, {info['iterations']} "
+                    f"iterations, {info['solve_s']:.0f} s")
+            if not sol.success:
+                break
+        return StartupSolution(self, ocp, sol, history)
+
+
+    def resolve(self, stored, strategy="optimal", log=None):
+        """The final stage (no reserves) solved again from a stored NLP vector of the same settings
+        (``StartupSolution.to_dict``): confirms a stored optimum in a few iterations."""
+        ocp = self.build(guess={}, strategy=strategy)
+        ocp.set_constant("reserve_weight", 0.0)
+        ocp.phases[0].set_bounds("reserve", 0.0, 0.0)
         t0 = time.perf_counter()
-        sol = self.solver.solve(ocp)
-        return ocp, sol, time.perf_counter() - t0
+        sol = self.solver.solve(ocp, guess=np.asarray(stored["nlp_vector"], float))
+        info = dict(stage="no_reserve", weight=0.0, status=sol.status, iterations=sol.stats.get("iter_count"),
+                    solve_s=time.perf_counter() - t0, from_stored=True)
+        if log:
+            log(f"start-up ({strategy}) re-solved from the stored optimum: {sol.status}, {info['iterations']} "
+                f"iterations, {info['solve_s']:.0f} s")
+        return StartupSolution(self, ocp, sol, list(stored.get("stages", [])) + [info])
+
+
+class StartupSolution:
+    """What a start-up solve produced: the final stage's solution (marked failed if any stage
+    failed), the stage history, and the analyses the study reports."""
+
+    def __init__(self, problem: StartupProblem, ocp, solution, history):
+        self.problem, self.ocp, self.solution, self.history = problem, ocp, solution, history
+        self.strategy = ocp.strategy
+        self.success = solution.success and history[-1]["stage"] == "no_reserve"
+        self.status = solution.status if self.success else f"stage {history[-1]['stage']}: {solution.status}"
+        self.solve_time_s = float(sum(h["solve_s"] for h in history))
+
+    @property
+    def crank_progress_rad(self):
+        return float(self.solution.value(self.ocp.crank_progress))
+
+    def _check(self):
+        if not self.success:
+            from ocp import SolveFailedError
+            raise SolveFailedError(f"start-up ({self.strategy}) failed: {self.status}")
+
+    def trajectory(self, samples=801):
+        """DataFrame over time: crank angle (right crank, 0 = its TDC, unwrapped) and velocity,
+        pedal forces, and per set and leg the excitation, activation, force, power and power to the
+        crank."""
+        import pandas as pd
+
+        self._check()
+        p, sol = self.problem, self.solution
+        T, n2 = p.settings.duration_s, p.model.n_muscles
+        t = np.linspace(0.0, T, samples)
+        ph = sol.phase(0)
+        get = {k: np.atleast_2d(ph.interpolate(k, t)) for k in ("crank_angle", "foot_angles", "crank_velocity",
+                                                                  "foot_velocities", "lce_rel", "activation", "v_rel")}
+        s = np.vstack([get["crank_angle"], get["foot_angles"]])
+        sd = np.vstack([get["crank_velocity"], get["foot_velocities"]])
+        u = np.atleast_2d(sol.sample(self.ocp.excitation_expr, grid=t)[1])
+        out = p.model.functions["outputs"].map(samples)
+        o = out.call(dict(s=s, sd=sd, lce_rel=get["lce_rel"], v_rel=get["v_rel"], activation=get["activation"]))
+        o = {k: np.array(v) for k, v in o.items()}
+        cols = {"time_s": t, "crank_deg": np.degrees(s[0]), "crank_velocity_rad_s": sd[0],
+                "right_foot_deg": np.degrees(s[1]), "left_foot_deg": np.degrees(s[2]),
+                "friction_power_W": o["friction_power"][0], "passive_power_W": o["passive_power"][0],
+                "flywheel_energy_J": o["flywheel_energy"][0], "leg_energy_J": o["leg_energy"][0]}
+        for k, leg in enumerate(LEGS):
+            cols[f"{leg}_tangential_force_N"] = o["tangential_force"][k]
+            cols[f"{leg}_radial_force_N"] = o["radial_force"][k]
+        for k, leg in enumerate(LEGS):
+            for j, m in enumerate(MUSCLE_SETS):
+                i = k * len(MUSCLE_SETS) + j
+                cols[f"{m}_{leg}_excitation"] = u[i]
+                cols[f"{m}_{leg}_activation"] = get["activation"][i]
+                cols[f"{m}_{leg}_force_N"] = o["muscle_force"][i]
+                cols[f"{m}_{leg}_power_W"] = o["muscle_power"][i]
+                cols[f"{m}_{leg}_power_to_crank_W"] = o["muscle_power_to_crank"][i]
+        return pd.DataFrame(cols)
+
+    def first_cycle_end_s(self, tr=None):
+        """Time [s] at which the crank has turned one revolution from the start (NaN if it never does)."""
+        tr = self.trajectory() if tr is None else tr
+        prog = np.radians(tr.crank_deg.to_numpy() - tr.crank_deg.iloc[0])
+        if prog[-1] < 2 * math.pi:
+            return float("nan")
+        return float(np.interp(2 * math.pi, prog, tr.time_s.to_numpy()))
+
+    def first_cycle_energy(self, samples=4001):
+        """Net muscle energy [J] of each set (both legs) over the first revolution, split into the
+        energy delivered to the crank and to the limb segments (segmental power analysis)."""
+        import pandas as pd
+
+        tr = self.trajectory(samples)
+        t_end = self.first_cycle_end_s(tr)
+        sel = tr.time_s <= (t_end if np.isfinite(t_end) else np.inf)  # a start shorter than a revolution: all of it
+        t = tr.time_s[sel].to_numpy()
+        rows = []
+        for m in MUSCLE_SETS:
+            net = sum(np.trapezoid(tr[f"{m}_{leg}_power_W"][sel], t) for leg in LEGS)
+            crank = sum(np.trapezoid(tr[f"{m}_{leg}_power_to_crank_W"][sel], t) for leg in LEGS)
+            rows.append({"set": m, "net_muscle_energy_J": net, "to_crank_J": crank, "to_limb_J": net - crank})
+        return pd.DataFrame(rows)
+
+    def energy_balance(self, samples=4001):
+        """Over the whole start [J]: muscles + passive moments = friction + change of flywheel and
+        leg energy (gravity inside the leg energy)."""
+        tr = self.trajectory(samples)
+        t = tr.time_s.to_numpy()
+        W_mus = float(sum(np.trapezoid(tr[f"{m}_{leg}_power_W"], t) for m in MUSCLE_SETS for leg in LEGS))
+        W_pas = float(np.trapezoid(tr.passive_power_W, t))
+        W_fric = float(np.trapezoid(tr.friction_power_W, t))
+        dE = float(tr.flywheel_energy_J.iloc[-1] + tr.leg_energy_J.iloc[-1] - tr.flywheel_energy_J.iloc[0]
+                   - tr.leg_energy_J.iloc[0])
+        return {"muscle_work_J": W_mus, "passive_work_J": W_pas, "friction_work_J": W_fric, "energy_change_J": dE,
+                "imbalance_J": W_mus + W_pas - W_fric - dE}
+
+    def on_off(self, threshold=0.5):
+        """Excitation on-intervals (excitation > ``threshold``) per set and leg, as crank angles
+        [deg] of that leg's crank (0 = its TDC, unwrapped from the start): a DataFrame."""
+        import pandas as pd
+
+        tr = self.trajectory(4001)
+        rows = []
+        for k, leg in enumerate(LEGS):
+            crank = tr.crank_deg.to_numpy() + 180.0 * k
+            for m in MUSCLE_SETS:
+                on = tr[f"{m}_{leg}_excitation"].to_numpy() > threshold
+                edges = np.flatnonzero(np.diff(on.astype(int)))
+                starts = ([0] if on[0] else []) + [e + 1 for e in edges if not on[e]]
+                ends = [e for e in edges if on[e]] + ([len(on) - 1] if on[-1] else [])
+                for a, b in zip(starts, ends):
+                    rows.append({"set": m, "leg": leg, "onset_deg": crank[a], "offset_deg": crank[b],
+                                 "onset_s": tr.time_s.iloc[a], "offset_s": tr.time_s.iloc[b]})
+        return pd.DataFrame(rows, columns=["set", "leg", "onset_deg", "offset_deg", "onset_s", "offset_s"])
+
+    def resimulate(self):
+        """Crank progress [rad] of the optimal excitation (constant per mesh interval, as solved)
+        applied to the explicit model (scipy LSODA, fibre velocities from each muscle's equilibrium)."""
+        self._check()
+        p, sol = self.problem, self.solution
+        T, N = p.settings.duration_s, p.settings.intervals
+        mid = (np.arange(N) + 0.5) * T / N
+        U = np.atleast_2d(sol.sample(self.ocp.excitation_expr, grid=mid)[1])
+
+        def excitation(t, x):
+            return U[:, min(int(t / T * N), N - 1)]
+        r = p.forward.simulate(p.rest_state(), excitation, T, rtol=1e-8, atol=1e-10, max_step=T / N / 4)
+        return float(r.y[0, -1] - r.y[0, 0])
+
+    def to_dict(self):
+        """JSON-able: settings, stages and the NLP vector (to re-solve or analyse later)."""
+        from dataclasses import asdict
+        return {"settings": asdict(self.problem.settings), "strategy": self.strategy, "success": self.success,
+                "status": self.status, "stages": self.history, "nlp_vector": self.solution.nlp_vector.tolist()}
+
+    def summary(self):
+        out = {"strategy": self.strategy, "success": self.success, "status": self.status,
+               "solve_time_s": self.solve_time_s, "stages": self.history}
+        if self.success:
+            tr = self.trajectory()
+            out.update(crank_progress_rad=self.crank_progress_rad,
+                       crank_progress_rev=self.crank_progress_rad / (2 * math.pi),
+                       final_crank_velocity_rad_s=float(tr.crank_velocity_rad_s.iloc[-1]),
+                       first_cycle_time_s=self.first_cycle_end_s(tr))
+        return out

@@ -195,6 +195,17 @@ class TwoLegCrank:
             passive_power = passive_power + ca.dot(pm, leg.joint_velocities(q, qd))
             leg_E = leg_E + leg.energy(q, qd)[0]
         sdd = ca.solve(M, rhs)
+        # each muscle's power split (Fregly & Zajac 1996): its force alone, at this state, accelerates
+        # the system by M^-1 Q_i; the crank's share of the energy rate that causes is I_c w a_i[0],
+        # the rest goes to the limb segments (the two add up to the muscle's power s'^T Q_i)
+        Q_each = ca.horzcat(*[ca.mtimes(J.T, -ca.mtimes(self.leg_muscle_jacobian(q).T,
+                                                         ca.diag(force[k * n:(k + 1) * n])))
+                              for k, (q, J) in enumerate(zip(qs, Js))])
+        power_to_crank = (I_c * sd[0]) * ca.solve(M, Q_each)[0, :].T
+        power_of_each = ca.mtimes(Q_each.T, sd)
+        # the same equations in implicit form (no solve): what a collocation problem constrains
+        sdd_free = ca.SX.sym("sdd", 3)
+        dynamics_residual = ca.mtimes(M, sdd_free) - rhs
         # force of each crank on its foot from the leg's pedal rows; its reaction drives the crank
         th = s[0]
         tangential, radial = [], []
@@ -215,15 +226,19 @@ class TwoLegCrank:
         return {
             "accelerations": ca.Function("accelerations", args, [sdd], names, ["sdd"]),
             "equilibrium": ca.Function("equilibrium", args, [resid], names, ["residual"]),
+            "dynamics_residual": ca.Function("dynamics_residual", args + [sdd_free], [dynamics_residual],
+                                             names + ["sdd"], ["residual"]),
             "mtc_length": ca.Function("mtc_length", [s], [lmt]),
             "reach": ca.Function("reach", [s], [reach]),
             "outputs": ca.Function("outputs", args,
                                    [force, -force * lmt_dot, passive_power, self.load.friction_torque(sd[0]) * sd[0],
                                     0.5 * I_c * sd[0] ** 2, leg_E, ca.vertcat(*tangential), ca.vertcat(*radial),
-                                    ca.vertcat(*[leg.joint_angles(q) for q in qs]), lmt_dot, lmt, energy_rate],
+                                    ca.vertcat(*[leg.joint_angles(q) for q in qs]), lmt_dot, lmt, energy_rate,
+                                    power_of_each, power_to_crank, sdd],
                                    names, ["muscle_force", "mtc_power", "passive_power", "friction_power",
                                            "flywheel_energy", "leg_energy", "tangential_force", "radial_force",
-                                           "joint_angles", "mtc_velocity", "mtc_length", "energy_rate"]),
+                                           "joint_angles", "mtc_velocity", "mtc_length", "energy_rate",
+                                           "muscle_power", "muscle_power_to_crank", "sdd"]),
         }
 
 

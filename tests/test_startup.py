@@ -26,3 +26,102 @@ def test_ramp_guess_starts_at_rest_and_keeps_both_legs_on_the_pedals():
         s = np.array([g["crank_angle"](t), *g["foot_angles"](t)])
         r = np.array(reach(s)).ravel()
         assert np.all(np.isfinite(r)) and np.all(r < 0.98), (t, r)
+
+
+def test_consistent_guess_satisfies_the_first_stage_constraints():
+    """The reserves take exactly the guess's dynamic mismatch, the muscles are simulated along its
+    motion: the first stage starts feasible up to interpolation (the old guess started at 17)."""
+    import casadi as ca
+    from ocp.transcription import Transcription
+
+    p = StartupProblem(StartupSettings(intervals=40))  # 50 ms intervals (at 100 ms: 0.19, the mesh's error)
+    x0 = p.rest_state()
+    g = p.consistent_guess(x0)
+    tr = Transcription(p.build(g), "SX")
+    w0 = tr.initial_guess(None)
+    gv = np.array(ca.Function("g", [tr.w, tr.constants_mx], [tr.g])(w0, tr.constant_values())).ravel()
+    violation = np.maximum(tr.lbg - gv, gv - tr.ubg)
+    assert np.max(violation) < 0.1
+    # the reserves are what the ramp needs: the flywheel's inertia times the ramp's acceleration, at least
+    alpha = p.settings.guess_crank_acceleration
+    assert g["reserve"](1.0)[0] > 0.5 * p.model.crank_inertia_kgm2 * alpha
+
+
+def test_four_group_map_ties_partners_and_legs():
+    from problems.startup import four_group_map
+    from problems.two_leg_crank import FOUR_GROUPS, MUSCLE_SETS
+
+    A, b = four_group_map()
+    n = len(MUSCLE_SETS)
+    rng = np.random.default_rng(0)
+    for g in rng.uniform(0, 1, (5, 2)):
+        u = A @ g + b
+        assert np.all((u >= 0) & (u <= 1))
+        idx = {grp: [MUSCLE_SETS.index(m) for m in ms] for grp, ms in FOUR_GROUPS.items()}
+        for grp, partner in (("E", "F"), ("T", "B")):
+            for i in idx[grp]:
+                for j in idx[partner]:
+                    assert u[i] + u[j] == pytest.approx(1.0)  # partner alternates
+                assert u[i] + u[n + i] == pytest.approx(1.0)  # contralateral counterpart alternates
+        assert u[idx["E"][0]] == pytest.approx(g[0]) and u[idx["T"][0]] == pytest.approx(g[1])
+
+
+def test_muscle_power_split_adds_up():
+    """Each muscle's power s'^T Q_i equals -F_i dl_MT/dt, and summed over the muscles the crank's
+    share is what their forces alone do to the crank's kinetic energy."""
+    from problems.two_leg_crank import ForwardModel, TwoLegCrank
+
+    m = TwoLegCrank()
+    fm = ForwardModel(m)
+    x, n2 = fm.rest_state(), m.n_muscles
+    s, sd = x[:3], np.array([4.0, 1.5, -2.5])
+    lce, a = x[6:6 + n2] * 1.03, np.linspace(0.1, 0.9, n2)
+    v = fm.fibre_velocity(s, sd, lce, a)
+    o = {k: np.array(val).ravel() for k, val in m.functions["outputs"].call(
+        dict(s=s, sd=sd, lce_rel=lce, v_rel=v, activation=a)).items()}
+    np.testing.assert_allclose(o["muscle_power"], o["mtc_power"], atol=1e-9)
+    assert np.any(np.abs(o["muscle_power"] - o["muscle_power_to_crank"]) > 1.0)  # the limb takes a share
+    # muscles alone: the accelerations minus those of the same legs with (almost) no muscle force
+    from problems.two_leg_crank import raasch_muscles
+    weak = TwoLegCrank(muscles=raasch_muscles(fmax_scale=1e-12))
+    with_muscles = np.array(m.functions["accelerations"](s, sd, lce, v, a)).ravel()
+    none = np.array(weak.functions["accelerations"](s, sd, lce, v, a)).ravel()
+    induced = m.crank_inertia_kgm2 * sd[0] * (with_muscles[0] - none[0])
+    assert np.sum(o["muscle_power_to_crank"]) == pytest.approx(induced, rel=1e-6)
+
+
+@pytest.fixture(scope="module")
+def short_start():
+    """A short start (0.4 s, 8 intervals): every stage of the continuation, both strategies."""
+    p = StartupProblem(StartupSettings(duration_s=0.4, intervals=8))
+    return p, {k: p.solve(strategy=k) for k in ("optimal", "four_group")}
+
+
+def test_short_start_solves_and_its_bookkeeping_closes(short_start):
+    p, res = short_start
+    for k, r in res.items():
+        assert r.success, (k, r.status)
+        assert [h["stage"] for h in r.history][-1] == "no_reserve"
+        assert r.crank_progress_rad > 0
+        eb = r.energy_balance()
+        scale = abs(eb["muscle_work_J"]) + abs(eb["friction_work_J"]) + abs(eb["energy_change_J"])
+        assert abs(eb["imbalance_J"]) < 0.01 * scale, (k, eb)
+        e = r.first_cycle_energy()
+        assert e.net_muscle_energy_J.sum() == pytest.approx(eb["muscle_work_J"], rel=1e-3)
+    # the four-group strategy is the optimal problem with tied excitations: it cannot do better
+    assert res["four_group"].crank_progress_rad <= res["optimal"].crank_progress_rad * (1 + 1e-6)
+
+
+def test_short_start_resimulates_and_resolves(short_start):
+    p, res = short_start
+    r = res["optimal"]
+    assert r.resimulate() == pytest.approx(r.crank_progress_rad, rel=0.02)
+    again = p.resolve(r.to_dict(), "optimal")
+    assert again.success and again.history[-1]["iterations"] <= 5
+    assert again.crank_progress_rad == pytest.approx(r.crank_progress_rad, rel=1e-6)
+
+
+def test_startup_strategy_must_be_known():
+    p = StartupProblem(StartupSettings(duration_s=0.4, intervals=8))
+    with pytest.raises(ValueError, match="strategy"):
+        p.build(guess={}, strategy="three_group")
