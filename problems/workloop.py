@@ -351,6 +351,8 @@ class WorkLoop:
         work = 0.0
         for c in range(cycles):
             for lo, hi in zip(edges[:-1], edges[1:]):
+                if hi - lo < 1e-12 * P:  # two switch times that differ by rounding only
+                    continue
                 ta, tb = t0 + c * P + lo, t0 + c * P + hi
                 mid = 0.5 * (ta + tb)
                 u_const = excitation(mid) if switch_times else None
