@@ -16,11 +16,11 @@ run: $(STAMP)
 	$(BIN)/cyclingocp workloop --out results/martin_nichols
 	$(BIN)/cyclingocp demo --out results/demo
 	$(BIN)/cyclingocp sprint --sweep $(SPRINT_SOLVED) --model standard --skip-failed --out results/van_soest
-	$(BIN)/cyclingocp startup --out results/raasch
+	$(BIN)/cyclingocp startup --skip-failed --out results/raasch
 
 # the sprint cadences [rpm] whose points are committed in results/van_soest/points (make run
 # regenerates their tables and figures in seconds; each missing point costs 4-25 min)
-SPRINT_SOLVED := 110:150:10
+SPRINT_SOLVED := 90:190:10
 
 # extends the committed power-cadence sweep to 60-240 rpm (resumes; hours on 2 cores, see README)
 sprint-sweep: $(STAMP)

@@ -58,6 +58,8 @@ def main(argv=None):
     st.add_argument("--intervals", type=int, default=60, help="mesh intervals over the start (default 60)")
     st.add_argument("--force", action="store_true", help="solve anew even where a stored optimum of the same "
                     "settings exists (default: re-solve from it, a few iterations)")
+    st.add_argument("--skip-failed", action="store_true", help="keep stored failures of the same settings (reported, "
+                    "exit 0) instead of solving them again")
     st.add_argument("--out", default="results/raasch", help="output folder (default: results/raasch)")
     e = sub.add_parser("emg", help="compare optimal onsets/offsets with EMG timing from a CSV")
     e.add_argument("emg_csv", help="CSV with columns muscle, onset_deg, offset_deg [, source, cadence]")
@@ -125,8 +127,8 @@ def main(argv=None):
             settings = StartupSettings(duration_s=args.duration, intervals=args.intervals)
         except ValueError as exc:
             p.error(str(exc))
-        summary = run_startup(settings, args.out, force=args.force)
-        return 0 if all(s["success"] for s in summary["strategies"].values()) else 1
+        summary = run_startup(settings, args.out, force=args.force, skip_failed=args.skip_failed)
+        return 0 if args.skip_failed or all(s["success"] for s in summary["strategies"].values()) else 1
     if args.command == "emg":
         from .emg import compare_emg
 

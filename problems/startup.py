@@ -232,7 +232,15 @@ class StartupProblem:
         ocp.set_constant("reserve_weight", 0.0)
         ocp.phases[0].set_bounds("reserve", 0.0, 0.0)
         t0 = time.perf_counter()
-        sol = self.solver.solve(ocp, guess=np.asarray(stored["nlp_vector"], float))
+        lam = stored.get("multipliers")
+        if lam is not None:  # primal and dual start at the optimum: a few iterations
+            s = self.settings
+            warm = IpoptSolver(tol=s.tol, max_iter=s.max_iter, symbolic="SX", warm_start=True, mu_strategy="monotone",
+                               options={"mu_init": 1e-9, "warm_start_bound_push": 1e-12,
+                                        "warm_start_mult_bound_push": 1e-12, "warm_start_slack_bound_push": 1e-12})
+            sol = warm.solve(ocp, guess=np.asarray(stored["nlp_vector"], float), multipliers=lam)
+        else:
+            sol = self.solver.solve(ocp, guess=np.asarray(stored["nlp_vector"], float))
         info = dict(stage="no_reserve", weight=0.0, status=sol.status, iterations=sol.stats.get("iter_count"),
                     solve_s=time.perf_counter() - t0, from_stored=True)
         if log:
@@ -371,7 +379,8 @@ class StartupSolution:
         """JSON-able: settings, stages and the NLP vector (to re-solve or analyse later)."""
         from dataclasses import asdict
         return {"settings": asdict(self.problem.settings), "strategy": self.strategy, "success": self.success,
-                "status": self.status, "stages": self.history, "nlp_vector": self.solution.nlp_vector.tolist()}
+                "status": self.status, "stages": self.history, "nlp_vector": self.solution.nlp_vector.tolist(),
+                "multipliers": [np.asarray(m).tolist() for m in self.solution.multipliers]}
 
     def summary(self):
         out = {"strategy": self.strategy, "success": self.success, "status": self.status,

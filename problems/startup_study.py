@@ -21,14 +21,33 @@ from .startup import STRATEGIES, StartupProblem, StartupSettings
 from .two_leg_crank import MUSCLE_SETS
 
 
-def _solve_or_reuse(problem, strategy, path, force, log):
+class _StoredFailure:
+    """A failed solve read back from disk (with ``skip_failed``): reported, not solved again."""
+
+    def __init__(self, stored):
+        self.strategy, self.success, self.status = stored["strategy"], False, stored["status"]
+        self.history = stored.get("stages", [])
+
+    def summary(self):
+        return {"strategy": self.strategy, "success": False, "status": f"{self.status} (stored)",
+                "stages": self.history}
+
+
+def _solve_or_reuse(problem, strategy, path, force, skip_failed, log):
     if path.exists() and not force:
         stored = json.loads(path.read_text())
-        if stored.get("success") and stored.get("settings") == asdict(problem.settings):
-            res = problem.resolve(stored, strategy, log=log)
-            if res.success:
-                return res
-            log(f"start-up ({strategy}): the stored optimum did not re-solve ({res.status}); solving anew")
+        if stored.get("settings") == asdict(problem.settings):
+            if not stored.get("success"):
+                if skip_failed:
+                    log(f"start-up ({strategy}): stored failure kept ({stored['status']})")
+                    return _StoredFailure(stored)
+            else:
+                res = problem.resolve(stored, strategy, log=log)
+                if res.success:
+                    if "multipliers" not in stored:  # stored before multipliers were: add them
+                        path.write_text(json.dumps(dict(res.to_dict(), stages=stored.get("stages", []))))
+                    return res
+                log(f"start-up ({strategy}): the stored optimum did not re-solve ({res.status}); solving anew")
     res = problem.solve(strategy=strategy, log=log)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(res.to_dict() if res.success else
@@ -37,9 +56,11 @@ def _solve_or_reuse(problem, strategy, path, force, log):
     return res
 
 
-def run_startup(settings: StartupSettings | None = None, out="results/raasch", force=False, log=print):
+def run_startup(settings: StartupSettings | None = None, out="results/raasch", force=False, skip_failed=False,
+                log=print):
     """Solve (or re-solve from stored optima) both strategies and write tables, figures and
-    ``summary.json``; returns the summary."""
+    ``summary.json``; returns the summary.  ``skip_failed``: a stored failure of the same settings
+    is reported instead of solved again."""
     settings = settings or StartupSettings()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -47,7 +68,8 @@ def run_startup(settings: StartupSettings | None = None, out="results/raasch", f
     problem = StartupProblem(settings)
     results = {}
     for strategy in STRATEGIES:
-        results[strategy] = _solve_or_reuse(problem, strategy, out / "solutions" / f"{strategy}.json", force, log)
+        results[strategy] = _solve_or_reuse(problem, strategy, out / "solutions" / f"{strategy}.json", force,
+                                            skip_failed, log)
     load = problem.model.load
     summary = {
         "settings": asdict(settings),
