@@ -362,8 +362,12 @@ class StartupSolution:
         return pd.DataFrame(rows, columns=["set", "leg", "onset_deg", "offset_deg", "onset_s", "offset_s"])
 
     def resimulate(self):
-        """Crank progress [rad] of the optimal excitation (constant per mesh interval, as solved)
-        applied to the explicit model (scipy LSODA, fibre velocities from each muscle's equilibrium)."""
+        """The optimal excitation (constant per mesh interval, as solved) applied to the explicit
+        model (scipy LSODA, fibre velocities from each muscle's equilibrium), open loop: a dict with
+        the simulated and the optimal crank progress [rad] at the end of the simulation, which stops
+        early if a knee reaches full extension (the feet on the pedals are not stable open loop)."""
+        from .sprint import ForwardSimulationError
+
         self._check()
         p, sol = self.problem, self.solution
         T, N = p.settings.duration_s, p.settings.intervals
@@ -372,8 +376,16 @@ class StartupSolution:
 
         def excitation(t, x):
             return U[:, min(int(t / T * N), N - 1)]
-        r = p.forward.simulate(p.rest_state(), excitation, T, rtol=1e-8, atol=1e-10, max_step=T / N / 4)
-        return float(r.y[0, -1] - r.y[0, 0])
+        try:
+            r, stopped = p.forward.simulate(p.rest_state(), excitation, T, rtol=1e-8, atol=1e-10, max_step=T / N / 4), None
+        except ForwardSimulationError as exc:
+            if not hasattr(exc, "result"):
+                raise
+            r, stopped = exc.result, str(exc)
+        t_end = float(r.t[-1])
+        optimal = float(np.ravel(sol.phase(0).interpolate("crank_angle", t_end))[0] - r.y[0, 0])
+        return {"t_end_s": t_end, "completed": stopped is None, "stopped": stopped,
+                "simulated_crank_progress_rad": float(r.y[0, -1] - r.y[0, 0]), "optimal_crank_progress_rad": optimal}
 
     def to_dict(self):
         """JSON-able: settings, stages and the NLP vector (to re-solve or analyse later)."""

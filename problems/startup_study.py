@@ -36,7 +36,8 @@ class _StoredFailure:
 def _solve_or_reuse(problem, strategy, path, force, skip_failed, log):
     if path.exists() and not force:
         stored = json.loads(path.read_text())
-        if stored.get("settings") == asdict(problem.settings):
+        # compared as JSON sees them (tuples come back as lists)
+        if stored.get("settings") == json.loads(json.dumps(asdict(problem.settings))):
             if not stored.get("success"):
                 if skip_failed:
                     log(f"start-up ({strategy}): stored failure kept ({stored['status']})")
@@ -92,8 +93,8 @@ def run_startup(settings: StartupSettings | None = None, out="results/raasch", f
         if res.success:
             tr = res.trajectory()
             tables[strategy] = dict(trajectory=tr, energy=res.first_cycle_energy(), on_off=res.on_off())
-            s["resimulated_crank_progress_rad"] = res.resimulate()
-            s["resimulation_error"] = abs(s["resimulated_crank_progress_rad"] / s["crank_progress_rad"] - 1)
+            s["resimulation"] = rs = res.resimulate()
+            s["resimulation"]["relative_error"] = abs(rs["simulated_crank_progress_rad"] / rs["optimal_crank_progress_rad"] - 1)
             s["energy_balance_J"] = res.energy_balance()
         summary["strategies"][strategy] = s
     if all(results[k].success for k in STRATEGIES):
@@ -134,9 +135,11 @@ def _report(summary):
     lines = ["start-up (Raasch et al. 1997):"]
     for k, s in summary["strategies"].items():
         if s["success"]:
+            rs = s["resimulation"]
             lines.append(f"  {k}: {s['crank_progress_rev']:.3f} rev in {summary['settings']['duration_s']:g} s, "
-                         f"final {s['final_crank_velocity_rad_s']:.2f} rad/s, re-simulated "
-                         f"{s['resimulated_crank_progress_rad'] / (2 * math.pi):.3f} rev, solve {s['solve_time_s']:.0f} s")
+                         f"final {s['final_crank_velocity_rad_s']:.2f} rad/s, solve {s['solve_time_s']:.0f} s; "
+                         f"re-simulated to {rs['t_end_s']:.2f} s: {rs['simulated_crank_progress_rad']:.3f} rad vs "
+                         f"{rs['optimal_crank_progress_rad']:.3f} rad" + ("" if rs["completed"] else f" ({rs['stopped']})"))
         else:
             lines.append(f"  {k}: FAILED ({s['status']})")
     if "four_group_progress_relative_to_optimal" in summary:

@@ -323,7 +323,9 @@ class ForwardModel:
         r = solve_ivp(lambda t, x: self.rhs(x, np.asarray(excitation(t, x), float)), (0.0, t_end), np.asarray(x0, float),
                       method="LSODA", rtol=rtol, atol=atol, max_step=max_step, events=extended, dense_output=True)
         if r.status == 1:
-            raise ForwardSimulationError(float(r.t[-1]), "a knee reached full extension")
+            err = ForwardSimulationError(float(r.t[-1]), "a knee reached full extension")
+            err.result = r  # the simulation up to there
+            raise err
         if not r.success:
             raise ForwardSimulationError(float(r.t[-1]), r.message)
         return r

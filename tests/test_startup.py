@@ -119,7 +119,9 @@ def test_short_start_solves_and_its_bookkeeping_closes(short_start):
 def test_short_start_resimulates_and_resolves(short_start):
     p, res = short_start
     r = res["optimal"]
-    assert r.resimulate() == pytest.approx(r.crank_progress_rad, rel=0.02)
+    rs = r.resimulate()
+    assert rs["completed"] and rs["t_end_s"] == pytest.approx(p.settings.duration_s)
+    assert rs["simulated_crank_progress_rad"] == pytest.approx(r.crank_progress_rad, rel=0.02)
     again = p.resolve(r.to_dict(), "optimal")
     assert again.success and again.history[-1]["iterations"] <= 5  # warm start from its multipliers
     assert again.crank_progress_rad == pytest.approx(r.crank_progress_rad, rel=1e-6)
@@ -129,3 +131,19 @@ def test_startup_strategy_must_be_known():
     p = StartupProblem(StartupSettings(duration_s=0.4, intervals=8))
     with pytest.raises(ValueError, match="strategy"):
         p.build(guess={}, strategy="three_group")
+
+
+def test_stored_optimum_is_recognised_by_its_settings(tmp_path, monkeypatch):
+    """A stored result of the same settings is reused (its tuples come back from JSON as lists)."""
+    import json
+    from dataclasses import asdict
+
+    from problems import startup_study
+
+    p = StartupProblem(StartupSettings(duration_s=0.4, intervals=8))
+    path = tmp_path / "four_group.json"
+    path.write_text(json.dumps({"settings": asdict(p.settings), "strategy": "four_group", "success": False,
+                                "status": "Maximum_Iterations_Exceeded", "stages": []}))
+    monkeypatch.setattr(p, "solve", lambda **kw: pytest.fail("solved again"))
+    got = startup_study._solve_or_reuse(p, "four_group", path, force=False, skip_failed=True, log=lambda m: None)
+    assert not got.success and "stored" in got.summary()["status"]
