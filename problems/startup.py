@@ -272,10 +272,16 @@ class StartupSolution:
     def trajectory(self, samples=801):
         """DataFrame over time: crank angle (right crank, 0 = its TDC, unwrapped) and velocity,
         pedal forces, and per set and leg the excitation, activation, force, power and power to the
-        crank."""
+        crank.  Kept per ``samples`` (the analyses below share the 4001-sample one); a copy is returned."""
+        self._check()
+        cache = self.__dict__.setdefault("_trajectories", {})
+        if samples not in cache:
+            cache[samples] = self._trajectory(samples)
+        return cache[samples].copy()
+
+    def _trajectory(self, samples):
         import pandas as pd
 
-        self._check()
         p, sol = self.problem, self.solution
         T, n2 = p.settings.duration_s, p.model.n_muscles
         t = np.linspace(0.0, T, samples)
