@@ -57,8 +57,7 @@ class IpoptSolver:
 
     def accepts(self, problem, multipliers):
         """Whether (lam_x, lam_g) fit this problem's NLP (sizes), e.g. after a change of model."""
-        tr = self.build(problem)[0]
-        return len(multipliers[0]) == tr.w.shape[0] and len(multipliers[1]) == tr.lbg.size
+        return _fits(self.build(problem)[0], multipliers)
 
     def solve(self, problem, guess=None, multipliers=None) -> Solution:
         """Solve; ``guess`` may be a previous Solution (resampled onto this mesh) or a stored NLP
@@ -72,7 +71,7 @@ class IpoptSolver:
         start = {}
         if multipliers is not None:
             lam_x, lam_g = (np.asarray(m, float).ravel() for m in multipliers)
-            if lam_x.size != w0.size or lam_g.size != tr.lbg.size:
+            if not _fits(tr, (lam_x, lam_g)):
                 raise ValueError(f"multipliers of an NLP with {lam_x.size} variables and {lam_g.size} constraints "
                                  f"cannot start one with {w0.size} and {tr.lbg.size}.")
             start = {"lam_x0": lam_x, "lam_g0": lam_g}
@@ -85,3 +84,8 @@ class IpoptSolver:
         sol = Solution(problem, tr, w, stats, obj, consts)
         sol.multipliers = (np.array(res["lam_x"]).ravel(), np.array(res["lam_g"]).ravel())
         return sol
+
+
+def _fits(tr, multipliers):
+    """Whether (lam_x, lam_g) have the sizes of transcription ``tr``'s variables and constraints."""
+    return len(multipliers[0]) == tr.w.shape[0] and len(multipliers[1]) == tr.lbg.size
