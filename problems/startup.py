@@ -59,6 +59,17 @@ class StartupSettings:
     # penalty [1/(N m)^2] of the reserve moments in the continuation stages; then they are fixed at 0
     reserve_weights: tuple = (1e-3, 1e-1)
     reserve_limit_Nm: float = 500.0
+    # four-group strategy from the optimum: the 18 free excitations are pulled towards the tied
+    # map with these penalty weights (per unit squared excitation error and second), then tied
+    # exactly.  (From the ramp guess its last stage did not converge in 1000 iterations, 2737 s.)
+    tie_weights: tuple = (1.0, 10.0, 100.0, 1000.0, 1e4, 1e5)
+    # iterations of the last try with the offsets fixed at zero (exact tie); when it fails, the
+    # last penalty stage is the result, its largest offset reported (0.4 s, 16 intervals: 1.1e-5)
+    exact_tie_max_iter: int = 100
+    # weight of the mean square of the four-group's two group signals (objective ~1.4): their
+    # singular arcs otherwise left the tied problem without curvature in them (on 16 intervals the
+    # last stage did not converge in 1000 iterations); its share is reported
+    group_regularisation: float = 1e-3
 
     def __post_init__(self):
         if not (np.isfinite(self.duration_s) and self.duration_s > 0):
@@ -81,10 +92,13 @@ class StartupProblem:
     def rest_state(self):
         return self.forward.rest_state(math.radians(self.settings.start_crank_deg))
 
-    def build(self, guess=None, strategy="optimal"):
+    def build(self, guess=None, strategy="optimal", soft_tie=False):
         """One NLP for every stage: reserves (bounds) and their weight (a constant) change per stage.
         ``strategy``: 'optimal' (18 free excitations) or 'four_group' (two free group signals, the
-        excitations tied as :func:`four_group_map` says)."""
+        excitations tied as :func:`four_group_map` says).  ``soft_tie`` (four-group only): each
+        excitation is the map's plus a free offset whose mean square is penalised with the constant
+        ``tie_weight``; bounding the offsets to zero makes it the four-group problem in the same NLP
+        (the continuation from the optimum, :meth:`solve_four_group_from`)."""
         if strategy not in STRATEGIES:
             raise ValueError(f"strategy must be one of {STRATEGIES}, got {strategy!r}.")
         s_, m = self.settings, self.model
@@ -104,6 +118,7 @@ class StartupProblem:
         act = ph.state("activation", 0.0, 1.0, size=n2, initial=np.zeros(n2), guess=guess.get("activation"))
         v = ph.algebraic("v_rel", -1.5, 1.5, size=n2, scale=0.5, guess=guess.get("v_rel", 0.0))
         sdd = ph.algebraic("accelerations", -2000.0, 2000.0, size=3, scale=100.0, guess=guess.get("accelerations"))
+        tie = 0.0
         if strategy == "optimal":
             u = ph.control("excitation", 0.0, 1.0, size=n2, piecewise_constant=True,
                            guess=guess.get("excitation", s_.guess_excitation))
@@ -112,6 +127,17 @@ class StartupProblem:
             groups = ph.control("group_excitation", 0.0, 1.0, size=2, piecewise_constant=True,
                                 guess=guess.get("group_excitation", 0.5))
             u = ca.mtimes(ca.DM(A), groups) + ca.DM(b)
+            ocp.regularisation = s_.group_regularisation * ph.integral(ca.sumsqr(groups)) / (2 * s_.duration_s)
+            tie = ocp.regularisation
+            if soft_tie:
+                # while the offsets are free an excitation may leave [0, 1] (a relaxation of the
+                # homotopy only: at its end they are zero)
+                offset = ph.control("excitation_offset", -1.0, 1.0, size=n2, piecewise_constant=True,
+                                    guess=guess.get("excitation_offset", 0.0))
+                u = u + offset
+                tie_weight = ocp.constant("tie_weight", s_.tie_weights[0] if s_.tie_weights else 1.0)
+                ocp.tie_error = ph.integral(ca.sumsqr(offset)) / (n2 * s_.duration_s)  # mean square
+                tie = tie + tie_weight * ocp.tie_error
         lim = s_.reserve_limit_Nm
         reserve = ph.control("reserve", -lim, lim, size=3, scale=10.0, guess=guess.get("reserve", 0.0))
         weight = ocp.constant("reserve_weight", s_.reserve_weights[0] if s_.reserve_weights else 0.0)
@@ -126,7 +152,7 @@ class StartupProblem:
         ocp.strategy = strategy
         ocp.crank_progress = ph.final(crank) - x0[0]
         ocp.reserve_cost = weight * ph.integral(ca.sumsqr(reserve)) / s_.duration_s
-        ocp.maximize(ocp.crank_progress / (4 * math.pi) - ocp.reserve_cost)
+        ocp.maximize(ocp.crank_progress / (4 * math.pi) - ocp.reserve_cost - tie)
         return ocp
 
     def ramp_guess(self, x0):
@@ -225,20 +251,101 @@ class StartupProblem:
         return StartupSolution(self, ocp, sol, history)
 
 
+    def solve_four_group_from(self, optimal: "StartupSolution", log=None, solver=None):
+        """The four-group strategy by continuation from the optimal solution, in one compiled NLP
+        (no reserves): each excitation is the map's plus an offset; the offsets start at the
+        optimum's distance from the map (the group signals at the least-squares fit of the optimal
+        excitations), their penalty rises through ``tie_weights``, then they are bounded to zero,
+        starting from the last stage's multipliers.  Returns a :class:`StartupSolution` (failed if
+        any stage failed; the history gives each stage's rms offset)."""
+        if not optimal.success:
+            raise ValueError(f"the four-group continuation needs a converged optimal solution, got: {optimal.status}")
+        s_, solver = self.settings, solver or self.solver
+        T, N = s_.duration_s, s_.intervals
+        mid = (np.arange(N) + 0.5) * T / N
+        U = np.atleast_2d(optimal.solution.sample(optimal.ocp.excitation_expr, grid=mid)[1])
+        A, b = four_group_map()
+        G = np.clip(np.linalg.lstsq(A, U - b[:, None], rcond=None)[0], 0.0, 1.0)
+        D = U - (A @ G + b[:, None])
+
+        def at(arr):
+            return lambda t: arr[:, min(max(int(t / T * N), 0), N - 1)]
+        ocp = self._four_group_offsets(guess={"group_excitation": at(G), "excitation_offset": at(D)})
+        ocp.phases[0].set_bounds("excitation_offset", -1.0, 1.0)
+        sol, history = optimal.solution, []
+        stages = [("tie_weight", w) for w in s_.tie_weights] + [("no_reserve", None)]
+        for name, w in stages:
+            t0 = time.perf_counter()
+            # after the first stage the start is the last stage's own NLP vector (resampling a
+            # Solution through its interpolants started the last stage at infeasibility 19)
+            start = sol if sol is optimal.solution else sol.nlp_vector
+            if w is not None:
+                ocp.set_constant("tie_weight", w)
+                sol = solver.solve(ocp, guess=start)
+            else:  # offsets fixed at zero: the four-group problem, from the last stage's primal-dual point
+                penalty = sol
+                ocp.phases[0].set_bounds("excitation_offset", 0.0, 0.0)
+                sol = self._warm_solver(max_iter=s_.exact_tie_max_iter).solve(ocp, guess=start,
+                                                                           multipliers=sol.multipliers)
+            info = dict(stage=name, weight=w, status=sol.status, iterations=sol.stats.get("iter_count"),
+                        solve_s=time.perf_counter() - t0)
+            if sol.success:
+                d = sol.phase(0).nodes("excitation_offset")[1]
+                info.update(crank_progress_rad=float(sol.value(ocp.crank_progress)),
+                            rms_offset=float(np.sqrt(max(sol.value(ocp.tie_error), 0.0))),
+                            max_offset=float(np.abs(d).max()))
+            history.append(info)
+            if log:
+                log(f"start-up (four_group) {name} {'' if w is None else f'{w:g}'}: {sol.status}, "
+                    f"{info['iterations']} iterations, {info['solve_s']:.0f} s"
+                    + (f", largest offset {info['max_offset']:.1e}" if sol.success else ""))
+            if not sol.success:
+                break
+        if name == "no_reserve" and not sol.success and penalty.success:
+            # the exact tie did not converge (0.4 s, 16 intervals: 1000 iterations from offsets of
+            # 1e-5, warm or cold): the last penalty optimum is the result, its offsets reported
+            ocp.phases[0].set_bounds("excitation_offset", -1.0, 1.0)
+            ocp.formulation = "four_group_penalty"
+            sol = penalty
+            history.append(dict(history[-2], stage="tied_by_penalty", exact_tie_status=history[-1]["status"]))
+            if log:
+                log(f"start-up (four_group): the exact tie did not converge; the penalty optimum (weight "
+                    f"{s_.tie_weights[-1]:g}, largest offset {history[-1]['max_offset']:.1e}) is the result")
+        return StartupSolution(self, ocp, sol, history)
+
+    def _four_group_offsets(self, guess):
+        ocp = self.build(guess=guess, strategy="four_group", soft_tie=True)
+        ocp.formulation = "four_group_offsets"
+        ocp.set_constant("reserve_weight", 0.0)
+        ocp.phases[0].set_bounds("reserve", 0.0, 0.0)
+        ocp.phases[0].set_bounds("excitation_offset", 0.0, 0.0)
+        return ocp
+
+    def _warm_solver(self, mu_init=1e-6, push=1e-9, max_iter=None):
+        """IPOPT started from a primal-dual point: a monotone barrier from a small mu keeps it there."""
+        s = self.settings
+        return IpoptSolver(tol=s.tol, max_iter=max_iter or s.max_iter, symbolic="SX", warm_start=True, mu_strategy="monotone",
+                           options={"mu_init": mu_init, "warm_start_bound_push": push, "warm_start_mult_bound_push": push,
+                                    "warm_start_slack_bound_push": push})
+
     def resolve(self, stored, strategy="optimal", log=None):
         """The final stage (no reserves) solved again from a stored NLP vector of the same settings
         (``StartupSolution.to_dict``): confirms a stored optimum in a few iterations."""
-        ocp = self.build(guess={}, strategy=strategy)
-        ocp.set_constant("reserve_weight", 0.0)
-        ocp.phases[0].set_bounds("reserve", 0.0, 0.0)
+        if stored.get("formulation") in ("four_group_offsets", "four_group_penalty"):
+            ocp = self._four_group_offsets(guess={})
+            ocp.set_constant("tie_weight", stored["constants"]["tie_weight"][0])
+            if stored["formulation"] == "four_group_penalty":
+                ocp.phases[0].set_bounds("excitation_offset", -1.0, 1.0)
+                ocp.formulation = "four_group_penalty"
+        else:
+            ocp = self.build(guess={}, strategy=strategy)
+            ocp.set_constant("reserve_weight", 0.0)
+            ocp.phases[0].set_bounds("reserve", 0.0, 0.0)
         t0 = time.perf_counter()
         lam = stored.get("multipliers")
         if lam is not None:  # primal and dual start at the optimum: a few iterations
-            s = self.settings
-            warm = IpoptSolver(tol=s.tol, max_iter=s.max_iter, symbolic="SX", warm_start=True, mu_strategy="monotone",
-                               options={"mu_init": 1e-9, "warm_start_bound_push": 1e-12,
-                                        "warm_start_mult_bound_push": 1e-12, "warm_start_slack_bound_push": 1e-12})
-            sol = warm.solve(ocp, guess=np.asarray(stored["nlp_vector"], float), multipliers=lam)
+            sol = self._warm_solver(mu_init=1e-9, push=1e-12).solve(ocp, guess=np.asarray(stored["nlp_vector"], float),
+                                                                     multipliers=lam)
         else:
             sol = self.solver.solve(ocp, guess=np.asarray(stored["nlp_vector"], float))
         info = dict(stage="no_reserve", weight=0.0, status=sol.status, iterations=sol.stats.get("iter_count"),
@@ -256,7 +363,7 @@ class StartupSolution:
     def __init__(self, problem: StartupProblem, ocp, solution, history):
         self.problem, self.ocp, self.solution, self.history = problem, ocp, solution, history
         self.strategy = ocp.strategy
-        self.success = solution.success and history[-1]["stage"] == "no_reserve"
+        self.success = solution.success and history[-1]["stage"] in ("no_reserve", "tied_by_penalty")
         self.status = solution.status if self.success else f"stage {history[-1]['stage']}: {solution.status}"
         self.solve_time_s = float(sum(h["solve_s"] for h in history))
 
@@ -398,10 +505,13 @@ class StartupSolution:
         from dataclasses import asdict
         return {"settings": asdict(self.problem.settings), "strategy": self.strategy, "success": self.success,
                 "status": self.status, "stages": self.history, "nlp_vector": self.solution.nlp_vector.tolist(),
+                "formulation": getattr(self.ocp, "formulation", "standard"),
+                "constants": {c.name: np.asarray(c.guess, float).tolist() for c in self.ocp.constants},
                 "multipliers": [np.asarray(m).tolist() for m in self.solution.multipliers]}
 
     def summary(self):
         out = {"strategy": self.strategy, "success": self.success, "status": self.status,
+               "formulation": getattr(self.ocp, "formulation", "standard"),
                "solve_time_s": self.solve_time_s, "stages": self.history}
         if self.success:
             tr = self.trajectory()

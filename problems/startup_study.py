@@ -33,7 +33,9 @@ class _StoredFailure:
                 "stages": self.history}
 
 
-def _solve_or_reuse(problem, strategy, path, force, skip_failed, log):
+def _solve_or_reuse(problem, strategy, path, force, skip_failed, log, optimal=None):
+    """``optimal``: a converged optimal solution, from which the four-group strategy is continued
+    (:meth:`StartupProblem.solve_four_group_from`) instead of solved from the ramp guess."""
     if path.exists() and not force:
         stored = json.loads(path.read_text())
         # compared as JSON sees them (tuples come back as lists)
@@ -49,7 +51,10 @@ def _solve_or_reuse(problem, strategy, path, force, skip_failed, log):
                         path.write_text(json.dumps(dict(res.to_dict(), stages=stored.get("stages", []))))
                     return res
                 log(f"start-up ({strategy}): the stored optimum did not re-solve ({res.status}); solving anew")
-    res = problem.solve(strategy=strategy, log=log)
+    if strategy == "four_group" and optimal is not None and optimal.success:
+        res = problem.solve_four_group_from(optimal, log=log)
+    else:
+        res = problem.solve(strategy=strategy, log=log)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(res.to_dict() if res.success else
                                {"settings": asdict(problem.settings), "strategy": strategy, "success": False,
@@ -70,7 +75,7 @@ def run_startup(settings: StartupSettings | None = None, out="results/raasch", f
     results = {}
     for strategy in STRATEGIES:
         results[strategy] = _solve_or_reuse(problem, strategy, out / "solutions" / f"{strategy}.json", force,
-                                            skip_failed, log)
+                                            skip_failed, log, optimal=results.get("optimal"))
     load = problem.model.load
     summary = {
         "settings": asdict(settings),

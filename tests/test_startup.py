@@ -92,28 +92,53 @@ def test_muscle_power_split_adds_up():
 
 @pytest.fixture(scope="module")
 def short_start():
-    """A short start (0.4 s, 8 intervals): every stage of the continuation, both strategies (on 16
-    intervals the four-group's last stage did not converge in 1000 iterations)."""
-    p = StartupProblem(StartupSettings(duration_s=0.4, intervals=8))
-    return p, {k: p.solve(strategy=k) for k in ("optimal", "four_group")}
+    """A short start (0.4 s, 16 intervals): the optimum by the reserve continuation from the ramp
+    guess, the four-group strategy continued from it (from the ramp guess its last stage did not
+    converge in 1000 iterations on this mesh)."""
+    p = StartupProblem(StartupSettings(duration_s=0.4, intervals=16))
+    optimal = p.solve(strategy="optimal")
+    assert optimal.success, optimal.status
+    return p, {"optimal": optimal, "four_group": p.solve_four_group_from(optimal)}
 
 
 def test_short_start_solves_and_its_bookkeeping_closes(short_start):
     p, res = short_start
     for k, r in res.items():
         assert r.success, (k, r.status)
-        assert [h["stage"] for h in r.history][-1] == "no_reserve"
+        assert [h["stage"] for h in r.history][-1] in ("no_reserve", "tied_by_penalty")
         assert r.crank_progress_rad > 0
         eb = r.energy_balance()
         e = r.first_cycle_energy()
         assert e.net_muscle_energy_J.sum() == pytest.approx(eb["muscle_work_J"], rel=1e-3)
     # the bookkeeping closes to 1 % for the optimum; the four-group optimum, whose tied excitations
-    # switch whole groups at once, is off by 4.4 % on this 50 ms mesh (between-node error of the mesh)
+    # switch whole groups at once, is off by more on this 25 ms mesh (between-node error of the mesh)
     eb = res["optimal"].energy_balance()
     scale = abs(eb["muscle_work_J"]) + abs(eb["friction_work_J"]) + abs(eb["energy_change_J"])
     assert abs(eb["imbalance_J"]) < 0.01 * scale, eb
     # the four-group strategy is the optimal problem with tied excitations: it cannot do better
     assert res["four_group"].crank_progress_rad <= res["optimal"].crank_progress_rad * (1 + 1e-6)
+
+
+def test_four_group_excitations_follow_the_map(short_start):
+    """Every excitation is the map of the two group signals (E/F and T/B alternating, mirrored
+    across the legs): exactly when the tied stage converged, else to 1e-4 (the last penalty
+    stage); a stored four-group optimum re-solves in its own formulation."""
+    from problems.startup import four_group_map
+
+    p, res = short_start
+    fg = res["four_group"]
+    stages = [h["stage"] for h in fg.history]
+    assert stages[:len(p.settings.tie_weights)] == ["tie_weight"] * len(p.settings.tie_weights)
+    exact = stages[-1] == "no_reserve"
+    assert exact or stages[-2:] == ["no_reserve", "tied_by_penalty"]
+    grid = np.linspace(0.0, p.settings.duration_s, 41)[:-1] + 0.005
+    u = np.atleast_2d(fg.solution.sample(fg.ocp.excitation_expr, grid=grid)[1])
+    g = np.atleast_2d(fg.solution.phase(0).interpolate("group_excitation", grid))
+    A, b = four_group_map()
+    np.testing.assert_allclose(u, A @ g + b[:, None], atol=1e-9 if exact else 1e-4)
+    again = p.resolve(fg.to_dict(), "four_group")
+    assert again.success and again.history[-1]["iterations"] <= 5
+    assert again.crank_progress_rad == pytest.approx(fg.crank_progress_rad, rel=1e-6)
 
 
 def test_short_start_resimulates_and_resolves(short_start):
