@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test sprint-sweep benchmark benchmark-sprint opensim-reference opensim-geometry clean
+.PHONY: run test sprint-sweep benchmark benchmark-sprint benchmark-startup opensim-reference opensim-geometry clean
 
 $(STAMP): pyproject.toml
 	test -d $(VENV) || $(PYTHON) -m venv $(VENV)
@@ -36,6 +36,10 @@ benchmark: $(STAMP)
 # collocation vs forward simulation + differential evolution at 120 rpm (~15 min)
 benchmark-sprint: $(STAMP)
 	$(BIN)/python benchmarks/sprint_120.py
+
+# the start-up from a cold start, stage by stage, and the four-group continuation (~15 min)
+benchmark-startup: $(STAMP)
+	$(BIN)/python benchmarks/startup.py
 
 # OpenSim lives in its own environment: it cannot share a process with PyPI casadi.
 .venv-opensim/.installed: tools/requirements-opensim.txt
