@@ -8,11 +8,10 @@ a_r = a_rel (times F_isom when l_CE > l_opt) and b_r = b_rel min(1, q/0.3):
 - concentric (v <= 0):  F = q [ (F_isom + a_r) b_r / (b_r - v) - a_r ];
 - eccentric (v > 0): hyperbola with asymptote fasympt q F_isom, continuous at v = 0, with
   dF/dv = slopfac x the concentric slope there.
-The forward form (velocity -> force) is what collocation uses, the inverse (force -> velocity,
-:meth:`ce_velocity`) what forward simulation uses; both continue the eccentric hyperbola along
-its tangent beyond 95 % of the way to the asymptote (v = 19 c_e; C1), so they are one curve.  The
-source's 'sloplin = 200' continuation is not specified precisely enough in our sources to
-transcribe, so this is our stated choice.
+The forward form (velocity -> force) is what collocation uses.  The inverse (force -> velocity,
+:meth:`ce_velocity`) is continued linearly beyond 95 % of the way to the eccentric asymptote
+(C1); the source's 'sloplin = 200' continuation is not specified precisely enough in our
+sources to transcribe, so this is our stated choice.
 """
 from __future__ import annotations
 
@@ -132,12 +131,7 @@ class VanSoestMuscles:
         else:
             v_pos, v_neg = m.maximum(v, 0.0), m.minimum(v, 0.0)
         conc = (fisom + a_r) * b_r / (b_r - v_neg) - a_r
-        # beyond 95 % of the way to the asymptote (v = 19 c_e) the line of :meth:`ce_velocity`'s
-        # continuation (C1): with the bare hyperbola, force above fasympt q F_isom had no velocity,
-        # and an instant drop of q (no activation dynamics) left the equilibrium infeasible
-        v_thr = 19.0 * c_e
-        line = f_asy - 0.05 * (f_asy - fisom) + (v_pos - v_thr) * (f_asy - fisom) / (400.0 * c_e)
-        ecc = m.where(v_pos < v_thr, f_asy - (f_asy - fisom) * c_e / (m.minimum(v_pos, v_thr) + c_e), line)
+        ecc = f_asy - (f_asy - fisom) * c_e / (v_pos + c_e)
         return q * (conc + ecc - fisom)
 
     def ce_velocity(self, q, lce_rel, force_norm):

@@ -59,10 +59,6 @@ class SprintSettings:
     # build_on_off's ``frozen``); None frees them all
     collapsed_phase_tol: float | None = 1e-4
     max_reach: float = 0.98  # hip-ankle distance / (thigh + shank); active in the 120 rpm free optimum
-    # [l_opt/s] upper bound of CE lengthening velocity; None: 25 with activation dynamics, 2000
-    # without (an instant switch-off drops the active state to q0 and the stretched SEE then
-    # recoils through the CE at up to ~4000 l_opt/s in the explicit model)
-    max_lengthening_velocity: float | None = None
 
     def __post_init__(self):
         if not (np.isfinite(self.cadence_rpm) and self.cadence_rpm > 0):
@@ -196,8 +192,7 @@ class IsokineticSprint:
         phi = ph.state("foot_angle", math.radians(60), math.radians(250), guess=guess.get("foot_angle"))
         w = ph.state("foot_velocity", -80.0, 80.0, scale=10.0, guess=guess.get("foot_velocity"))
         lce = ph.state("lce_rel", 0.3, 1.9, size=n, guess=guess.get("lce_rel"))
-        v_up = s.max_lengthening_velocity or (25.0 if s.activation_dynamics and not s.stim_blend else 2000.0)
-        v = ph.algebraic("v_ce", -12.5, v_up, size=n, scale=5.0, guess=guess.get("v_ce"))
+        v = ph.algebraic("v_ce", -12.5, 25.0, size=n, scale=5.0, guess=guess.get("v_ce"))
         if s.activation_dynamics:
             g = ph.state("gamma_rel", 0.0, 1.0, size=n, guess=guess.get("gamma_rel"))
             ph.dynamics([(g, self.model.muscles.activation_dynamics.m * (stim - g))])
