@@ -250,7 +250,6 @@ class StartupProblem:
                 break
         return StartupSolution(self, ocp, sol, history)
 
-
     def solve_four_group_from(self, optimal: "StartupSolution", log=None, solver=None):
         """The four-group strategy by continuation from the optimal solution, in one compiled NLP
         (no reserves): each excitation is the map's plus an offset; the offsets start at the
@@ -365,7 +364,8 @@ class StartupSolution:
         self.strategy = ocp.strategy
         self.success = solution.success and history[-1]["stage"] in ("no_reserve", "tied_by_penalty")
         self.status = solution.status if self.success else f"stage {history[-1]['stage']}: {solution.status}"
-        self.solve_time_s = float(sum(h["solve_s"] for h in history))
+        # a tied_by_penalty entry repeats the penalty stage it adopts: its time is counted once
+        self.solve_time_s = float(sum(h["solve_s"] for h in history if h["stage"] != "tied_by_penalty"))
 
     @property
     def crank_progress_rad(self):
