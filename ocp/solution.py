@@ -50,7 +50,6 @@ class PhaseSolution:
         rel_c = (self.control_time - self.start_time) / self.duration * N
         at_end = isinstance(phase.scheme, Collocation) is False
         self._node_sets = {"state": self._sets(rel_s, True), "control": self._sets(rel_c, at_end)}
-        self._left_open = {"state": False, "control": not at_end}
 
     def _sets(self, rel, include_end):
         sets = []
@@ -82,11 +81,7 @@ class PhaseSolution:
         vals = self._values[name]
         t = np.atleast_1d(np.asarray(times, float))
         rel = (t - self.start_time) / self.duration * self._intervals
-        # collocation controls and algebraics own (k, k + 1]: a time on a mesh point belongs to the
-        # interval it ends (the next one's polynomial, extrapolated there, missed by up to 1.0 on
-        # the start-up's fibre velocities)
-        k = np.ceil(rel - 1e-9) - 1 if self._left_open[kind] else np.floor(rel)
-        k = np.clip(k.astype(int), 0, self._intervals - 1)
+        k = np.clip(np.floor(rel).astype(int), 0, self._intervals - 1)
         out = np.zeros((vals.shape[0], len(t)))
         for kk in np.unique(k):
             sel = k == kk
