@@ -66,9 +66,8 @@ class StartupSettings:
     # iterations of the last try with the offsets fixed at zero (exact tie); when it fails, the
     # last penalty stage is the result, its largest offset reported (0.4 s, 16 intervals: 1.1e-5)
     exact_tie_max_iter: int = 100
-    # weight of the mean square of the four-group's two group signals (objective ~1.4): their
-    # singular arcs otherwise left the tied problem without curvature in them (on 16 intervals the
-    # last stage did not converge in 1000 iterations); its share is reported
+    # weight of the mean square of the four-group's two group signals (objective ~1.4), against
+    # singular arcs in them; it did not make the exact tie converge (0.4 s, 16 intervals)
     group_regularisation: float = 1e-3
 
     def __post_init__(self):
@@ -255,8 +254,10 @@ class StartupProblem:
         (no reserves): each excitation is the map's plus an offset; the offsets start at the
         optimum's distance from the map (the group signals at the least-squares fit of the optimal
         excitations), their penalty rises through ``tie_weights``, then they are bounded to zero,
-        starting from the last stage's multipliers.  Returns a :class:`StartupSolution` (failed if
-        any stage failed; the history gives each stage's rms offset)."""
+        starting from the last stage's multipliers; if that exact tie fails, the last penalty
+        optimum is the result (stage 'tied_by_penalty', formulation 'four_group_penalty', its
+        largest offset in the history).  Returns a :class:`StartupSolution` (failed if a penalty
+        stage failed)."""
         if not optimal.success:
             raise ValueError(f"the four-group continuation needs a converged optimal solution, got: {optimal.status}")
         s_, solver = self.settings, solver or self.solver
