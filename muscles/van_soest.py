@@ -122,8 +122,15 @@ class VanSoestMuscles:
         c_e = (f_asy - fisom) * b_r / (c.slopfac * (fisom + a_r))
         return fisom, a_r, b_r, f_asy, c_e
 
-    def ce_force(self, q, lce_rel, v, smooth=False):
-        """Normalised CE force from active state q, l_CE/l_opt and v [l_opt/s] (forward form)."""
+    def ce_force(self, q, lce_rel, v, smooth=False, linear_tails=False):
+        """Normalised CE force from active state q, l_CE/l_opt and v [l_opt/s] (forward form).
+        ``linear_tails``: beyond 95 % of the way to the eccentric asymptote (v = 19 c_e) follow
+        the tangent line of :meth:`ce_velocity`'s continuation, and beyond the concentric
+        zero-force velocity (-b_r F_isom / a_r) the tangent there (a negative force growing
+        linearly).  Needed where q can drop at once to q0 (no activation dynamics): on the bare
+        hyperbolas such a muscle has no velocity that balances a loaded SEE, and at velocities far
+        from zero force dF/dv -> 0 leaves the equilibrium without a handle on v (collocation's
+        multipliers ran to 1e17).  :meth:`ce_velocity` with the same flag is its inverse."""
         fisom, a_r, b_r, f_asy, c_e = self._hill(q, lce_rel, smooth)
         if smooth:
             v_pos = m.smooth_max0(v, self.smoothing_velocity)
@@ -132,13 +139,32 @@ class VanSoestMuscles:
             v_pos, v_neg = m.maximum(v, 0.0), m.minimum(v, 0.0)
         conc = (fisom + a_r) * b_r / (b_r - v_neg) - a_r
         ecc = f_asy - (f_asy - fisom) * c_e / (v_pos + c_e)
+        if linear_tails:
+            v_thr = 19.0 * c_e
+            line = f_asy - 0.05 * (f_asy - fisom) + (v_pos - v_thr) * (f_asy - fisom) / (400.0 * c_e)
+            ecc = m.where(v_pos < v_thr, f_asy - (f_asy - fisom) * c_e / (m.minimum(v_pos, v_thr) + c_e), line)
+            v_c, slope_c = self._concentric_tail(fisom, a_r, b_r)
+            conc = m.where(v_neg > v_c, (fisom + a_r) * b_r / (b_r - m.maximum(v_neg, v_c)) - a_r,
+                           slope_c * (v_neg - v_c))
         return q * (conc + ecc - fisom)
 
-    def ce_velocity(self, q, lce_rel, force_norm):
-        """Inverse: CE velocity [l_opt/s] from normalised CE force (explicit model, exact form)."""
+    @staticmethod
+    def _concentric_tail(fisom, a_r, b_r):
+        """Zero-force shortening velocity [l_opt/s] and the hyperbola's slope dF/dv there."""
+        return -b_r * fisom / a_r, a_r ** 2 / (b_r * (fisom + a_r))
+
+    def ce_velocity(self, q, lce_rel, force_norm, linear_tails=False):
+        """Inverse: CE velocity [l_opt/s] from normalised CE force (explicit model, exact form).
+        ``linear_tails``: a negative CE force follows :meth:`ce_force`'s concentric tail line (the
+        eccentric line is always there)."""
         fisom, a_r, b_r, f_asy, c_e = self._hill(q, lce_rel)
         f = force_norm / q
-        conc = b_r - (fisom + a_r) * b_r / (f + a_r)
+        conc = b_r - (fisom + a_r) * b_r / (m.maximum(f, 0.0) + a_r)
+        if linear_tails:
+            v_c, slope_c = self._concentric_tail(fisom, a_r, b_r)
+            conc = m.where(f < 0, v_c + f / slope_c, conc)
+        else:
+            conc = b_r - (fisom + a_r) * b_r / (f + a_r)
         f_thr = fisom + 0.95 * (f_asy - fisom)
         ecc_v = lambda ff: c_e * (ff - fisom) / (f_asy - ff)  # noqa: E731
         slope = c_e * (f_asy - fisom) / (f_asy - f_thr) ** 2

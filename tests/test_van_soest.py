@@ -89,3 +89,24 @@ def test_bad_parameters():
 def test_rigid_see_isometric_force():
     lmtc = MUS.tendon_slack_length + MUS.optimal_fiber_length
     assert MUS.rigid_tendon_force(1.0, lmtc, 0.0)[0] == pytest.approx(5250.0, rel=1e-12)
+
+
+@pytest.mark.parametrize("q,lce", [(1.0, 1.0), (0.005, 1.2), (0.005, 0.8), (0.4, 1.3)])
+def test_linear_tails_are_one_curve_with_their_inverse(q, lce):
+    """With linear tails (the model without activation dynamics) forward and inverse force-velocity
+    forms agree from fast shortening (negative force) to lengthening at 2000 l_opt/s, and both
+    tails join the hyperbolas with equal value and slope."""
+    v = np.unique(np.concatenate([np.linspace(-25, 3, 1401), np.geomspace(3, 2000, 200)]))
+    f = MUS.ce_force(q, lce, v, linear_tails=True)
+    assert np.all(np.diff(f) > 0)  # a handle on v everywhere: dF/dv > 0
+    assert np.allclose(MUS.ce_velocity(q, lce, f, linear_tails=True), v, rtol=1e-9, atol=1e-9)
+    fisom, a_r, b_r, f_asy, c_e = MUS._hill(q, lce)
+    for v_join in (-b_r * fisom / a_r, 19.0 * c_e):
+        h = 1e-6 * max(1.0, abs(v_join))
+        below, at, above = (MUS.ce_force(q, lce, v_join + d, linear_tails=True) for d in (-h, 0.0, h))
+        bare = MUS.ce_force(q, lce, v_join)
+        assert at == pytest.approx(bare, rel=1e-9, abs=1e-12)
+        assert (at - below) / h == pytest.approx((above - at) / h, rel=1e-3)
+    # inside the joins the curve is the bare one
+    inner = np.linspace(-b_r * fisom / a_r * 0.999, 19.0 * c_e * 0.999, 50)
+    np.testing.assert_allclose(MUS.ce_force(q, lce, inner, linear_tails=True), MUS.ce_force(q, lce, inner), rtol=1e-12)
