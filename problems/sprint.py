@@ -59,6 +59,11 @@ class SprintSettings:
     # build_on_off's ``frozen``); None frees them all
     collapsed_phase_tol: float | None = 1e-4
     max_reach: float = 0.98  # hip-ankle distance / (thigh + shank); active in the 120 rpm free optimum
+    # (lower, upper) bound of the CE velocity [l_opt/s]; None: (-12.5, 25) with activation dynamics;
+    # (-20, 2000) where STIM acts on the active state (blend or none): q jumps at a switch-on, and a
+    # muscle with a slack SEE then shortens at -b_rel/a_rel = -12.7 l_opt/s at once; a switch-off
+    # drops q towards q0 and the stretched SEE recoils through the CE at up to ~1000 l_opt/s
+    ce_velocity_bounds: tuple | None = None
 
     def __post_init__(self):
         if not (np.isfinite(self.cadence_rpm) and self.cadence_rpm > 0):
@@ -102,6 +107,10 @@ class IsokineticSprint:
         self.warm_solver = IpoptSolver(symbolic="MX", warm_start=True,
                                        **dict(seeded, options={**seeded["options"], **warm}))
         self.seeded_free_solver = IpoptSolver(symbolic="SX", **seeded)
+        # on/off from a consistent guess that is not an optimum (a change of model): adaptive barrier
+        self.reserve_solver = IpoptSolver(tol=s.tol, max_iter=s.max_iter, symbolic="MX")
+        # STIM acting on q directly (q jumps to q0 at a switch-off): both force-velocity tails linear
+        self.linear_tails = not s.activation_dynamics or s.stim_blend > 0
         self._functions = self._build_functions()
 
     # ------------------------------------------------------------------ model as CasADi Functions
@@ -144,7 +153,9 @@ class IsokineticSprint:
         k = self._leg_terms(t, phi, w, lce, smooth=True)
         th, q, qd = k["th"], k["q"], k["qd"]
         qa = hatze.active_state(hatze.c * g, lce)
-        resid = mus.ce_force(qa, lce, v, smooth=True) + mus.pee_force(lce * lopt, smooth=True) - k["see"]
+        line = self.linear_tails
+        resid = (mus.ce_force(qa, lce, v, smooth=True, linear_tails=line) + mus.pee_force(lce * lopt, smooth=True)
+                 - k["see"])
         lmt_dot = ca.mtimes(k["Jl"], qd)
         passive_power = ca.dot(leg.passive_moments(q, qd), leg.joint_velocities(q, qd))
         E = leg.energy(q, qd)[0]
@@ -176,7 +187,7 @@ class IsokineticSprint:
         g_eff = g_x if self.settings.activation_dynamics else stim
         q_x = hatze.active_state(hatze.c * g_eff, lce_m / lopt)
         f_ce = kx["see"] - mus.pee_force(lce_m)
-        v_exact = mus.ce_velocity(q_x, lce_m / lopt, f_ce) * lopt
+        v_exact = mus.ce_velocity(q_x, lce_m / lopt, f_ce, linear_tails=line) * lopt
         dg = hatze.m * (stim - g_x) if self.settings.activation_dynamics else 0 * g_x
         xdot = ca.vertcat(x[1], kx["alpha"], v_exact, dg)
         F["forward"] = ca.Function("forward", [t, x, stim], [xdot, kx["crank_power"]])
@@ -192,7 +203,9 @@ class IsokineticSprint:
         phi = ph.state("foot_angle", math.radians(60), math.radians(250), guess=guess.get("foot_angle"))
         w = ph.state("foot_velocity", -80.0, 80.0, scale=10.0, guess=guess.get("foot_velocity"))
         lce = ph.state("lce_rel", 0.3, 1.9, size=n, guess=guess.get("lce_rel"))
-        v = ph.algebraic("v_ce", -12.5, 25.0, size=n, scale=5.0, guess=guess.get("v_ce"))
+        v_lo, v_up = s.ce_velocity_bounds or ((-12.5, 25.0) if s.activation_dynamics and not s.stim_blend
+                                               else (-20.0, 2000.0))
+        v = ph.algebraic("v_ce", v_lo, v_up, size=n, scale=5.0, guess=guess.get("v_ce"))
         if s.activation_dynamics:
             g = ph.state("gamma_rel", 0.0, 1.0, size=n, guess=guess.get("gamma_rel"))
             ph.dynamics([(g, self.model.muscles.activation_dynamics.m * (stim - g))])
@@ -231,14 +244,17 @@ class IsokineticSprint:
         ocp.maximize(ocp.sprint_power - cost * self.settings.power_scale_W, scale=self.settings.power_scale_W)
         return ocp
 
-    def build_on_off(self, events, guess=None, intervals=None, layout=None, frozen=()):
+    def build_on_off(self, events, guess=None, intervals=None, layout=None, frozen=(), reserve_weight=None):
         """``events``: list of (time [s], muscle index, +1 on / -1 off), sorted, within one period
         starting at the first event.  Phase k runs from event k to event k+1 (the last to the
         first + period) with the pattern that holds between them.  ``layout``: (durations [s],
         mesh intervals) per phase to guess and mesh them as a neighbour's optimum did (default:
         the event spacing, each phase widened to >= 1 % of the cycle, intervals in proportion).
         ``frozen``: indices of phases whose duration stays at its layout value (collapsed phases:
-        free, their zero-length bound leaves IPOPT a degenerate problem)."""
+        free, their zero-length bound leaves IPOPT a degenerate problem).  ``reserve_weight``
+        [1/(N m)^2]: a penalised reserve moment on the foot angle, its weight the constant
+        ``reserve_weight`` (a first stage; fix the control ``foot_reserve`` at 0 and the weight at
+        0 for the second, in the same compiled NLP)."""
         P, n = self.period, self.n
         N = intervals or self.settings.intervals
         t0 = events[0][0]
@@ -252,17 +268,23 @@ class IsokineticSprint:
             d_guess = np.maximum(np.asarray(layout[0], float), 0.0)
             d_guess = d_guess * (P / d_guess.sum())
             counts = np.asarray(layout[1], int)
-        total = 0
+        total, reserve_cost = 0, 0
         phases = []
+        weight = ocp.constant("reserve_weight", reserve_weight) if reserve_weight is not None else None
         for k, (pat, d, cnt) in enumerate(zip(patterns, d_guess, counts)):
             duration = Free(float(d), float(d), float(d)) if k in frozen else Free(0.0, P, float(d))
             ph = ocp.add_phase(duration, int(cnt), self.settings.scheme, name=f"p{k}")
-            total = total + ph.integral(self._declare(ph, ca.DM(pat), guess))
+            reserve = None
+            if weight is not None:
+                reserve = ph.control("foot_reserve", -200.0, 200.0, scale=10.0, guess=(guess or {}).get("foot_reserve", 0.0))
+                reserve_cost = reserve_cost + weight * ph.integral(reserve ** 2) / P
+            total = total + ph.integral(self._declare(ph, ca.DM(pat), guess, reserve))
             phases.append(ph)
         ocp.constraint((sum(ph.duration for ph in phases) - P) / P)
         ocp.periodic()
         ocp.sprint_power = total / P
-        ocp.maximize(ocp.sprint_power, scale=self.settings.power_scale_W)
+        ocp.reserve_cost = reserve_cost
+        ocp.maximize(ocp.sprint_power - reserve_cost * self.settings.power_scale_W, scale=self.settings.power_scale_W)
         ocp.sprint_events = list(events)
         ocp.sprint_phase_guess = (t0 + np.concatenate([[0.0], np.cumsum(d_guess)[:-1]]), d_guess)
         return ocp
@@ -337,15 +359,17 @@ class IsokineticSprint:
         on = np.array([pattern_deg[m] for m in self.model.names], float) / 360.0 * P
         return lambda t: np.array([_on(t, a, b, P) for a, b in on])
 
-    def _driven_muscles(self, pattern_deg, cycles):
+    def _driven_muscles(self, pattern_deg, cycles, foot=None, dense_out=None):
         """The muscles (exact model, scipy LSODA) under a bang-bang pattern while the foot follows
-        the reference profile: (times, states (l_CE [m], gamma/c) over the last cycle, final state)."""
+        the reference profile (or ``foot``: foot angle, foot velocity as functions of time): (times,
+        states (l_CE [m], gamma/c) over the last cycle, final state).  ``dense_out``: a list that
+        receives (start, end, continuous solution) of each segment of the last cycle."""
         P, n, mus = self.period, self.n, self.model.muscles
         on = np.array([pattern_deg[m] for m in self.model.names], float) / 360.0 * P
         stim_of = self._stim_of(pattern_deg)
         lopt = mus.optimal_fiber_length
         pedal, lengths = self.model.leg.bike.pedal, self.model.mtc_lengths
-        foot, _ = self._reference_foot()
+        foot = foot[0] if foot is not None else self._reference_foot()[0]
         hatze = mus.activation_dynamics
 
         def rhs(t, x):
@@ -354,7 +378,7 @@ class IsokineticSprint:
             lmt = np.array(lengths(np.append(pedal(self.omega * t), foot(t)))).ravel()
             qa = hatze.active_state(hatze.c * g_eff, lce_m / lopt)
             f_ce = mus.see_force(lmt - lce_m) - mus.pee_force(lce_m)
-            vce = mus.ce_velocity(qa, lce_m / lopt, f_ce) * lopt
+            vce = mus.ce_velocity(qa, lce_m / lopt, f_ce, linear_tails=self.linear_tails) * lopt
             dg = hatze.m * (stim_of(t) - gr) if self.settings.activation_dynamics else 0 * gr
             return np.concatenate([vce, dg])
 
@@ -363,12 +387,16 @@ class IsokineticSprint:
         ts, xs = [], []
         for c in range(cycles):
             for a, b in zip(edges[:-1], edges[1:]):
+                last = c == cycles - 1
                 sol = solve_ivp(rhs, (a, b), x, method="LSODA", rtol=1e-6, atol=1e-9,
-                                t_eval=np.linspace(a, b, max(3, int(200 * (b - a) / P))))
+                                t_eval=np.linspace(a, b, max(3, int(200 * (b - a) / P))),
+                                dense_output=last and dense_out is not None)
                 x = sol.y[:, -1]
-                if c == cycles - 1:
+                if last:
                     ts.append(sol.t)
                     xs.append(sol.y)
+                    if dense_out is not None:
+                        dense_out.append((a, b, sol.sol))
         t_all, x_all = np.concatenate(ts), np.concatenate(xs, axis=1)
         keep = np.concatenate([[True], np.diff(t_all) > 1e-12])
         return t_all[keep], x_all[:, keep], x
@@ -410,6 +438,53 @@ class IsokineticSprint:
             x = r.y[:-1, -1]
             work += r.y[-1, -1]
         return x, work
+
+    def simulated_guess(self, on_off_deg, foot, cycles=3):
+        """Consistent muscle states for bang-bang STIM: each muscle of this model simulated (exact
+        form, scipy) for ``cycles`` revolutions of the pattern ``on_off_deg`` ({muscle: (onset,
+        offset)} crank deg) along the muscle-tendon lengths of the foot motion ``foot`` (a pair of
+        functions of time: foot angle [rad], foot velocity [rad/s]); the last revolution, with the
+        foot motion, as guess functions of time (wrapped into the period).  Its nodes satisfy the
+        force equilibrium; only the foot's equation of motion is off.  For a change of model
+        (gamma = STIM after the standard model's optimum): that optimum's own states start 1.0
+        infeasible there, and the foot left free overextends the leg under the old angles."""
+        P, n, mus = self.period, self.n, self.model.muscles
+        lopt = mus.optimal_fiber_length
+        segments = []
+        self._driven_muscles(on_off_deg, cycles, foot=foot, dense_out=segments)
+        stim_of, hatze = self._stim_of(on_off_deg), mus.activation_dynamics
+        lengths, pedal = self.model.mtc_lengths, self.model.leg.bike.pedal
+
+        def muscle_state(t):  # (l_CE [m], gamma/c) from the continuous solution of t's segment
+            tt = float(np.mod(t, P))
+            a, b, fn = next((sg for sg in segments if sg[0] <= tt <= sg[1]), segments[-1])
+            return fn(min(max(tt, a), b))
+
+        def lce_rel(t):
+            return muscle_state(t)[:n] / lopt
+
+        def v_ce(t):  # the exact CE velocity at t (interpolating across a switch smears the SEE recoil)
+            x = muscle_state(t)
+            lce_m = x[:n]
+            g_eff = x[n:] if self.settings.activation_dynamics else stim_of(np.mod(t, P))
+            lmt = np.array(lengths(np.append(pedal(self.omega * t), foot[0](t)))).ravel()
+            f_ce = mus.see_force(lmt - lce_m) - mus.pee_force(lce_m)
+            return mus.ce_velocity(hatze.active_state(hatze.c * g_eff, lce_m / lopt), lce_m / lopt, f_ce,
+                                   linear_tails=self.linear_tails)
+
+        guess = {"foot_angle": lambda t: float(foot[0](t)), "foot_velocity": lambda t: float(foot[1](t)),
+                 "lce_rel": lce_rel, "v_ce": v_ce}
+        if self.settings.activation_dynamics:
+            guess["gamma_rel"] = lambda t: muscle_state(t)[n:]
+        acc = self._functions["foot_acceleration"]
+
+        def reserve(t, h=1e-5):  # [N m]: the moment that makes the foot follow ``foot`` (alpha is affine in it)
+            args = [t, foot[0](t), foot[1](t), guess["lce_rel"](t), guess["v_ce"](t),
+                    guess["gamma_rel"](t) if "gamma_rel" in guess else stim_of(t)]
+            a0, a1 = float(acc(*args, 0.0)), float(acc(*args, 1.0))
+            return ((foot[1](t + h) - foot[1](t - h)) / (2 * h) - a0) / (a1 - a0)
+        guess["foot_reserve"] = reserve
+        return guess
 
     def driven_start_state(self, pattern_deg, cycles=2):
         """A start for forward simulations at t = 0: the foot on its reference motion, the muscles
@@ -527,12 +602,15 @@ class IsokineticSprint:
             raise ValueError(f"factor must be a whole number >= 1, got {factor}.")
         return self.solve_on_off_continued(on_off, update_order=False, mesh_factor=int(factor))
 
-    def solve_on_off_continued(self, source: "SprintSolution", intervals=None, update_order=True, mesh_factor=1):
+    def solve_on_off_continued(self, source: "SprintSolution", intervals=None, update_order=True, mesh_factor=1,
+                               simulate=False):
         """On/off seeded by an on/off optimum of a neighbouring cadence (or Hatze rate): the same
         switch order at the same crank angles, the cycle stretched to this period.  Its guess is
         off only by the change of cadence, where the free optimum's longest on-intervals are off
         by the whole switch to bang-bang (at 90 rpm that seed ended infeasible).  ``mesh_factor``
-        multiplies each phase's intervals."""
+        multiplies each phase's intervals.  ``simulate``: the guess is this model's forward
+        simulation under the source's on/off angles (:meth:`simulated_guess`) instead of the
+        source's states: for a change of model, where those states violate the new dynamics."""
         r = self.period / source.period
         events = [(t * r, i, sign) for t, i, sign in source.solved_events()]
         durations, counts = source.phase_layout()
@@ -542,7 +620,19 @@ class IsokineticSprint:
         # a collapsed phase keeps a tiny length (a zero-length phase has no time to interpolate in)
         durations = np.where(durations < 1e-7 * source.period, 1e-7 * source.period, durations)
         # the neighbour's own phase durations and mesh: its nodes land where these nodes are
-        ocp = self.build_on_off(events, layout=(durations * r, [mesh_factor * k for k in counts]), frozen=frozen)
+        layout = (durations * r, [mesh_factor * k for k in counts])
+        if simulate:
+            names = self.model.names
+            on_off_deg = {names[i]: [None, None] for i in range(self.n)}
+            for t, i, sign in events:
+                on_off_deg[names[i]][0 if sign > 0 else 1] = float(np.mod(t / self.period, 1.0) * 360.0)
+            cyc = _CycleGuess(source.solution, ([source.solution.start_time * r], [self.period]), self.period,
+                              time_scale=r).phases[0]
+            foot = (lambda t: float(np.ravel(cyc.interpolate("foot_angle", [t]))[0]),
+                    lambda t: float(np.ravel(cyc.interpolate("foot_velocity", [t]))[0]))
+            sim_guess = self.simulated_guess({k: tuple(v) for k, v in on_off_deg.items()}, foot)
+            return self._solve_on_off_with_reserve(events, sim_guess, layout, frozen)
+        ocp = self.build_on_off(events, layout=layout, frozen=frozen)
         guess = _CycleGuess(source.solution, ocp.sprint_phase_guess, self.period, time_scale=r)
         lam = getattr(source, "multipliers", None) if mesh_factor == 1 else None
         if lam is not None and self.warm_solver.accepts(ocp, lam):
@@ -551,6 +641,22 @@ class IsokineticSprint:
         else:
             sol = self._solve("on_off", ocp, guess=guess, solver=self.seeded_solver)
         return self._update_order(sol) if update_order else sol
+
+    def _solve_on_off_with_reserve(self, events, guess, layout, frozen):
+        """On/off in two stages of one NLP: a penalised reserve moment on the foot (its guess the
+        moment that makes ``guess``'s foot motion consistent), then the reserve fixed at zero,
+        seeded by stage 1's NLP vector."""
+        ocp = self.build_on_off(events, guess=guess, layout=layout, frozen=frozen,
+                                reserve_weight=self.settings.reserve_weight)
+        stage1 = self._solve("on_off", ocp, solver=self.reserve_solver)
+        if not stage1.success:
+            return stage1
+        ocp.set_constant("reserve_weight", 0.0)
+        for ph in ocp.phases:
+            ph.set_bounds("foot_reserve", 0.0, 0.0)
+        out = self._solve("on_off", ocp, guess=stage1.solution.nlp_vector, solver=self.seeded_solver)
+        out.stages = [dict(stage1.summary(), stage="reserve")]
+        return out
 
     def _update_order(self, best):
         history = [best.summary()]

@@ -167,3 +167,33 @@ def test_stim_blend_step_moves_towards_the_model_without_activation_dynamics(sol
     assert sol.mean_power > res["on_off"].mean_power
     with pytest.raises(ValueError, match="stim_blend"):
         SprintSettings(stim_blend=1.5)
+
+
+def test_simulated_guess_satisfies_the_muscle_equilibrium_of_the_model_without_activation_dynamics(solved):
+    """For a change of model the guess is the new model's muscles simulated along the old optimum's
+    foot motion under its on/off angles: its muscle states balance their forces in the new model
+    (up to the smooth forms' rounding), where the old optimum's own states do not."""
+    from dataclasses import replace
+
+    prob, res = solved
+    on_off = res["on_off"]
+    new = IsokineticSprint(replace(prob.settings, activation_dynamics=False))
+    deg = on_off.on_off_angles()
+    foot = (lambda t: on_off.state_at(t)[0], lambda t: on_off.state_at(t)[1])
+    guess = new.simulated_guess(deg, foot)
+    stim_of, eq = new._stim_of(deg), new._functions["equilibrium"]
+    switches = np.array([a for pair in deg.values() for a in pair]) / 360.0 * new.period
+    t0 = on_off.solution.start_time
+    times = [t for t in t0 + np.linspace(0, new.period, 200, endpoint=False)
+             if np.min(np.mod(t - switches, new.period)) > 3e-3]  # 3 ms after a switch: the SEE recoil is over
+    lopt = new.model.muscles.optimal_fiber_length
+    simulated, old = [], []
+    for t in times:
+        phi, w = foot[0](t), foot[1](t)
+        simulated.append(np.abs(np.ravel(eq(t, phi, w, guess["lce_rel"](t), guess["v_ce"](t), stim_of(t)))).max())
+        x = on_off.state_at(t)
+        ps = next(p for p in on_off.solution.phases if p.start_time <= t <= p.start_time + p.duration)
+        v_old = np.ravel(ps.interpolate("v_ce", t))
+        old.append(np.abs(np.ravel(eq(t, phi, w, x[2:2 + new.n] / lopt, v_old, stim_of(t)))).max())
+    assert max(simulated) < 0.02  # [F_max]
+    assert max(old) > 10 * max(simulated)
