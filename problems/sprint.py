@@ -107,8 +107,6 @@ class IsokineticSprint:
         self.warm_solver = IpoptSolver(symbolic="MX", warm_start=True,
                                        **dict(seeded, options={**seeded["options"], **warm}))
         self.seeded_free_solver = IpoptSolver(symbolic="SX", **seeded)
-        # on/off from a consistent guess that is not an optimum (a change of model): adaptive barrier
-        self.reserve_solver = IpoptSolver(tol=s.tol, max_iter=s.max_iter, symbolic="MX")
         # STIM acting on q directly (q jumps to q0 at a switch-off): both force-velocity tails linear
         self.linear_tails = not s.activation_dynamics or s.stim_blend > 0
         self._functions = self._build_functions()
@@ -244,17 +242,14 @@ class IsokineticSprint:
         ocp.maximize(ocp.sprint_power - cost * self.settings.power_scale_W, scale=self.settings.power_scale_W)
         return ocp
 
-    def build_on_off(self, events, guess=None, intervals=None, layout=None, frozen=(), reserve_weight=None):
+    def build_on_off(self, events, guess=None, intervals=None, layout=None, frozen=()):
         """``events``: list of (time [s], muscle index, +1 on / -1 off), sorted, within one period
         starting at the first event.  Phase k runs from event k to event k+1 (the last to the
         first + period) with the pattern that holds between them.  ``layout``: (durations [s],
         mesh intervals) per phase to guess and mesh them as a neighbour's optimum did (default:
         the event spacing, each phase widened to >= 1 % of the cycle, intervals in proportion).
         ``frozen``: indices of phases whose duration stays at its layout value (collapsed phases:
-        free, their zero-length bound leaves IPOPT a degenerate problem).  ``reserve_weight``
-        [1/(N m)^2]: a penalised reserve moment on the foot angle, its weight the constant
-        ``reserve_weight`` (a first stage; fix the control ``foot_reserve`` at 0 and the weight at
-        0 for the second, in the same compiled NLP)."""
+        free, their zero-length bound leaves IPOPT a degenerate problem)."""
         P, n = self.period, self.n
         N = intervals or self.settings.intervals
         t0 = events[0][0]
@@ -268,23 +263,17 @@ class IsokineticSprint:
             d_guess = np.maximum(np.asarray(layout[0], float), 0.0)
             d_guess = d_guess * (P / d_guess.sum())
             counts = np.asarray(layout[1], int)
-        total, reserve_cost = 0, 0
+        total = 0
         phases = []
-        weight = ocp.constant("reserve_weight", reserve_weight) if reserve_weight is not None else None
         for k, (pat, d, cnt) in enumerate(zip(patterns, d_guess, counts)):
             duration = Free(float(d), float(d), float(d)) if k in frozen else Free(0.0, P, float(d))
             ph = ocp.add_phase(duration, int(cnt), self.settings.scheme, name=f"p{k}")
-            reserve = None
-            if weight is not None:
-                reserve = ph.control("foot_reserve", -200.0, 200.0, scale=10.0, guess=(guess or {}).get("foot_reserve", 0.0))
-                reserve_cost = reserve_cost + weight * ph.integral(reserve ** 2) / P
-            total = total + ph.integral(self._declare(ph, ca.DM(pat), guess, reserve))
+            total = total + ph.integral(self._declare(ph, ca.DM(pat), guess))
             phases.append(ph)
         ocp.constraint((sum(ph.duration for ph in phases) - P) / P)
         ocp.periodic()
         ocp.sprint_power = total / P
-        ocp.reserve_cost = reserve_cost
-        ocp.maximize(ocp.sprint_power - reserve_cost * self.settings.power_scale_W, scale=self.settings.power_scale_W)
+        ocp.maximize(ocp.sprint_power, scale=self.settings.power_scale_W)
         ocp.sprint_events = list(events)
         ocp.sprint_phase_guess = (t0 + np.concatenate([[0.0], np.cumsum(d_guess)[:-1]]), d_guess)
         return ocp
@@ -447,7 +436,9 @@ class IsokineticSprint:
         foot motion, as guess functions of time (wrapped into the period).  Its nodes satisfy the
         force equilibrium; only the foot's equation of motion is off.  For a change of model
         (gamma = STIM after the standard model's optimum): that optimum's own states start 1.0
-        infeasible there, and the foot left free overextends the leg under the old angles."""
+        infeasible there, and the foot left free overextends the leg under the old angles.  (On/off
+        seeded by it with a penalised foot reserve did not converge in 1000 iterations at 120 rpm:
+        commit 86e1c18.)"""
         P, n, mus = self.period, self.n, self.model.muscles
         lopt = mus.optimal_fiber_length
         segments = []
@@ -476,14 +467,6 @@ class IsokineticSprint:
                  "lce_rel": lce_rel, "v_ce": v_ce}
         if self.settings.activation_dynamics:
             guess["gamma_rel"] = lambda t: muscle_state(t)[n:]
-        acc = self._functions["foot_acceleration"]
-
-        def reserve(t, h=1e-5):  # [N m]: the moment that makes the foot follow ``foot`` (alpha is affine in it)
-            args = [t, foot[0](t), foot[1](t), guess["lce_rel"](t), guess["v_ce"](t),
-                    guess["gamma_rel"](t) if "gamma_rel" in guess else stim_of(t)]
-            a0, a1 = float(acc(*args, 0.0)), float(acc(*args, 1.0))
-            return ((foot[1](t + h) - foot[1](t - h)) / (2 * h) - a0) / (a1 - a0)
-        guess["foot_reserve"] = reserve
         return guess
 
     def driven_start_state(self, pattern_deg, cycles=2):
@@ -602,15 +585,12 @@ class IsokineticSprint:
             raise ValueError(f"factor must be a whole number >= 1, got {factor}.")
         return self.solve_on_off_continued(on_off, update_order=False, mesh_factor=int(factor))
 
-    def solve_on_off_continued(self, source: "SprintSolution", intervals=None, update_order=True, mesh_factor=1,
-                               simulate=False):
+    def solve_on_off_continued(self, source: "SprintSolution", intervals=None, update_order=True, mesh_factor=1):
         """On/off seeded by an on/off optimum of a neighbouring cadence (or Hatze rate): the same
         switch order at the same crank angles, the cycle stretched to this period.  Its guess is
         off only by the change of cadence, where the free optimum's longest on-intervals are off
         by the whole switch to bang-bang (at 90 rpm that seed ended infeasible).  ``mesh_factor``
-        multiplies each phase's intervals.  ``simulate``: the guess is this model's forward
-        simulation under the source's on/off angles (:meth:`simulated_guess`) instead of the
-        source's states: for a change of model, where those states violate the new dynamics."""
+        multiplies each phase's intervals."""
         r = self.period / source.period
         events = [(t * r, i, sign) for t, i, sign in source.solved_events()]
         durations, counts = source.phase_layout()
@@ -621,17 +601,6 @@ class IsokineticSprint:
         durations = np.where(durations < 1e-7 * source.period, 1e-7 * source.period, durations)
         # the neighbour's own phase durations and mesh: its nodes land where these nodes are
         layout = (durations * r, [mesh_factor * k for k in counts])
-        if simulate:
-            names = self.model.names
-            on_off_deg = {names[i]: [None, None] for i in range(self.n)}
-            for t, i, sign in events:
-                on_off_deg[names[i]][0 if sign > 0 else 1] = float(np.mod(t / self.period, 1.0) * 360.0)
-            cyc = _CycleGuess(source.solution, ([source.solution.start_time * r], [self.period]), self.period,
-                              time_scale=r).phases[0]
-            foot = (lambda t: float(np.ravel(cyc.interpolate("foot_angle", [t]))[0]),
-                    lambda t: float(np.ravel(cyc.interpolate("foot_velocity", [t]))[0]))
-            sim_guess = self.simulated_guess({k: tuple(v) for k, v in on_off_deg.items()}, foot)
-            return self._solve_on_off_with_reserve(events, sim_guess, layout, frozen)
         ocp = self.build_on_off(events, layout=layout, frozen=frozen)
         guess = _CycleGuess(source.solution, ocp.sprint_phase_guess, self.period, time_scale=r)
         lam = getattr(source, "multipliers", None) if mesh_factor == 1 else None
@@ -641,22 +610,6 @@ class IsokineticSprint:
         else:
             sol = self._solve("on_off", ocp, guess=guess, solver=self.seeded_solver)
         return self._update_order(sol) if update_order else sol
-
-    def _solve_on_off_with_reserve(self, events, guess, layout, frozen):
-        """On/off in two stages of one NLP: a penalised reserve moment on the foot (its guess the
-        moment that makes ``guess``'s foot motion consistent), then the reserve fixed at zero,
-        seeded by stage 1's NLP vector."""
-        ocp = self.build_on_off(events, guess=guess, layout=layout, frozen=frozen,
-                                reserve_weight=self.settings.reserve_weight)
-        stage1 = self._solve("on_off", ocp, solver=self.reserve_solver)
-        if not stage1.success:
-            return stage1
-        ocp.set_constant("reserve_weight", 0.0)
-        for ph in ocp.phases:
-            ph.set_bounds("foot_reserve", 0.0, 0.0)
-        out = self._solve("on_off", ocp, guess=stage1.solution.nlp_vector, solver=self.seeded_solver)
-        out.stages = [dict(stage1.summary(), stage="reserve")]
-        return out
 
     def _update_order(self, best):
         history = [best.summary()]
@@ -738,7 +691,9 @@ def continue_to_no_activation(settings: SprintSettings, source, step=0.1, min_st
     active state is driven by (1 - blend) gamma + blend STIM, blend stepped from 0 to 1 (halved
     after a failed step down to ``min_step``, default step / 8; doubled again after a converged
     one), then the model without gamma states is solved from the blend-1 optimum, where the gamma
-    states no longer act.  Returns (problem, solution, steps)."""
+    states no longer act.  Returns (problem, solution, steps).  Measured at 120 rpm (steps of 0.1):
+    converges to blend 0.8, not beyond; switches of different muscles run into each other along
+    the chain and the standard model's order then limits the optimum (README, Known limitations)."""
     if not 0 < step <= 1:
         raise ValueError(f"step must lie in (0, 1], got {step}.")
     min_step = step / 8 if min_step is None else min_step
