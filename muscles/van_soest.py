@@ -159,10 +159,9 @@ class VanSoestMuscles:
         eccentric line is always there)."""
         fisom, a_r, b_r, f_asy, c_e = self._hill(q, lce_rel)
         f = force_norm / q
-        conc = b_r - (fisom + a_r) * b_r / (m.maximum(f, 0.0) + a_r)
         if linear_tails:
             v_c, slope_c = self._concentric_tail(fisom, a_r, b_r)
-            conc = m.where(f < 0, v_c + f / slope_c, conc)
+            conc = m.where(f < 0, v_c + f / slope_c, b_r - (fisom + a_r) * b_r / (m.maximum(f, 0.0) + a_r))
         else:
             conc = b_r - (fisom + a_r) * b_r / (f + a_r)
         f_thr = fisom + 0.95 * (f_asy - fisom)

@@ -600,8 +600,7 @@ class IsokineticSprint:
         # a collapsed phase keeps a tiny length (a zero-length phase has no time to interpolate in)
         durations = np.where(durations < 1e-7 * source.period, 1e-7 * source.period, durations)
         # the neighbour's own phase durations and mesh: its nodes land where these nodes are
-        layout = (durations * r, [mesh_factor * k for k in counts])
-        ocp = self.build_on_off(events, layout=layout, frozen=frozen)
+        ocp = self.build_on_off(events, layout=(durations * r, [mesh_factor * k for k in counts]), frozen=frozen)
         guess = _CycleGuess(source.solution, ocp.sprint_phase_guess, self.period, time_scale=r)
         lam = getattr(source, "multipliers", None) if mesh_factor == 1 else None
         if lam is not None and self.warm_solver.accepts(ocp, lam):
