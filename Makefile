@@ -37,7 +37,8 @@ benchmark: $(STAMP)
 benchmark-sprint: $(STAMP)
 	$(BIN)/python benchmarks/sprint_120.py
 
-# the start-up from a cold start, stage by stage, and the four-group continuation (~15 min)
+# the start-up from a cold start, stage by stage, the four-group continuation and the
+# no-continuation baseline (~40 min)
 benchmark-startup: $(STAMP)
 	$(BIN)/python benchmarks/startup.py
 

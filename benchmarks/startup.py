@@ -2,11 +2,12 @@
 
 Times each stage of the optimal problem (the reserve continuation from the ramp guess) and of the
 four-group strategy continued from that optimum (tie weights, then the exact tie), against the
-issue's target of 3 minutes for the start-up problem.  Baseline in the same run: the same optimal
-problem's first stage with IPOPT's default barrier start (no continuation, reserves fixed at zero
-from the ramp guess), stopped at the same iteration budget, to show what the continuation buys.
+issue's target of 3 minutes for the start-up problem.  Baseline in the same run: the optimal
+problem without the reserve continuation (reserves fixed at zero from the ramp guess, the same
+solver and iteration limit), to show what the continuation buys.
 
-Writes results/benchmarks/startup.json.  Run: .venv/bin/python benchmarks/startup.py (about 15 min).
+Writes results/benchmarks/startup.json.  Run: .venv/bin/python benchmarks/startup.py (measured
+2026-12-15: about 42 min, the four-group continuation 24 of them).
 """
 from __future__ import annotations
 
@@ -16,7 +17,7 @@ import time
 from dataclasses import asdict
 from pathlib import Path
 
-from problems.startup import StartupProblem, StartupSettings
+from problems.startup import StartupProblem, StartupSettings, without_reserves
 
 
 def main(out="results/benchmarks/startup.json"):
@@ -34,9 +35,7 @@ def main(out="results/benchmarks/startup.json"):
                                 "crank_progress_rad": fg.crank_progress_rad if fg.success else None}
     # baseline: no reserve continuation (reserves fixed at zero from the ramp guess)
     base = StartupProblem(settings)
-    ocp = base.build(strategy="optimal")
-    ocp.set_constant("reserve_weight", 0.0)
-    ocp.phases[0].set_bounds("reserve", 0.0, 0.0)
+    ocp = without_reserves(base.build(strategy="optimal"))
     t2 = time.perf_counter()
     sol = base.solver.solve(ocp)
     record["baseline_no_continuation"] = {"wall_s": time.perf_counter() - t2, "status": sol.status,

@@ -316,8 +316,7 @@ class StartupProblem:
     def _four_group_offsets(self, guess):
         ocp = self.build(guess=guess, strategy="four_group", soft_tie=True)
         ocp.formulation = "four_group_offsets"
-        ocp.set_constant("reserve_weight", 0.0)
-        ocp.phases[0].set_bounds("reserve", 0.0, 0.0)
+        without_reserves(ocp)
         ocp.phases[0].set_bounds("excitation_offset", 0.0, 0.0)
         return ocp
 
@@ -338,9 +337,7 @@ class StartupProblem:
                 ocp.phases[0].set_bounds("excitation_offset", -1.0, 1.0)
                 ocp.formulation = "four_group_penalty"
         else:
-            ocp = self.build(guess={}, strategy=strategy)
-            ocp.set_constant("reserve_weight", 0.0)
-            ocp.phases[0].set_bounds("reserve", 0.0, 0.0)
+            ocp = without_reserves(self.build(guess={}, strategy=strategy))
         t0 = time.perf_counter()
         lam = stored.get("multipliers")
         if lam is not None:  # primal and dual start at the optimum: a few iterations
@@ -354,6 +351,14 @@ class StartupProblem:
             log(f"start-up ({strategy}) re-solved from the stored optimum: {sol.status}, {info['iterations']} "
                 f"iterations, {info['solve_s']:.0f} s")
         return StartupSolution(self, ocp, sol, list(stored.get("stages", [])) + [info])
+
+
+def without_reserves(ocp):
+    """A start-up NLP with its reserve moments fixed at zero and their weight zero (the problem
+    itself, not a continuation stage): same compiled NLP, only bounds and a constant change."""
+    ocp.set_constant("reserve_weight", 0.0)
+    ocp.phases[0].set_bounds("reserve", 0.0, 0.0)
+    return ocp
 
 
 class StartupSolution:
