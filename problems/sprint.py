@@ -9,7 +9,11 @@ muscles with Hatze activation (or none).  Objective: mean power delivered to the
 - ``on_off``: one onset and one offset per muscle.  The 16 switches, sorted, cut the cycle
   into phases with a constant on/off pattern whose durations are decision variables (SPEC 4.2);
   the order comes from the free-STIM solution, and when a phase collapses the two switches
-  around it are swapped and the problem solved again.
+  around it are swapped and the problem solved again;
+- ``on_off_smooth``: the same one onset and one offset per muscle as parameters, on one fixed mesh,
+  each switch a logistic step of a few degrees (SPEC 4.2's alternative).  No order: switches may
+  cross or coincide.  Used for the model without activation dynamics, where the phases' order
+  could not follow the switches; checked with hard switches by re-simulation.
 
 Variables are order one: normalised calcium gamma/c, l_CE/l_opt, v_CE in l_opt/s, forces in F_max.
 Muscle dynamics are implicit (CE velocity a decision variable, force equilibrium a constraint).
@@ -52,24 +56,26 @@ class SprintSettings:
     # model without activation dynamics: Hatze's m raised by these factors before gamma = STIM
     # (at 120 rpm: each step converged up to x 16, 1501 W; x 32, or gamma = STIM from x 16, did not)
     hatze_rate_factors: tuple = (2.0, 4.0, 8.0, 16.0)
-    # continuation from the standard model to the one without activation dynamics: the active
-    # state is driven by (1 - blend) gamma + blend STIM; at 1 the gamma states no longer act
-    stim_blend: float = 0.0
     # continued on/off: phases shorter than this fraction of the cycle keep their length (see
     # build_on_off's ``frozen``); None frees them all
     collapsed_phase_tol: float | None = 1e-4
     max_reach: float = 0.98  # hip-ankle distance / (thigh + shank); active in the 120 rpm free optimum
-    # (lower, upper) bound of the CE velocity [l_opt/s]; None: (-12.5, 25) with activation dynamics;
-    # (-20, 2000) where STIM acts on the active state (blend or none): q jumps at a switch-on, and a
+    # (lower, upper) bound of the CE velocity [l_opt/s]; None: (-12.5, 25), or (-20, 2000) with the
+    # force-velocity tails (STIM acting on q, or m raised towards it): q jumps at a switch-on, and a
     # muscle with a slack SEE then shortens at -b_rel/a_rel = -12.7 l_opt/s at once; a switch-off
     # drops q towards q0 and the stretched SEE recoils through the CE at up to ~1000 l_opt/s
     ce_velocity_bounds: tuple | None = None
+    # linear tails of the van Soest force-velocity curve (VanSoestMuscles.ce_force); None: on where
+    # STIM acts on q (no activation dynamics); continue_to_no_activation sets it on every step
+    force_velocity_tails: bool | None = None
+    # smooth on/off (build_smooth_on_off): crank angle [deg] over which a switch rises 10-90 %; at
+    # 120 rpm the Hatze-rate step m x 2 -> x 4 converged with 5 deg and failed with 2.5 (a switch
+    # then falls between two collocation nodes, ~2 deg apart, and the power ripples with its angle)
+    smooth_rise_deg: float = 5.0
 
     def __post_init__(self):
         if not (np.isfinite(self.cadence_rpm) and self.cadence_rpm > 0):
             raise ValueError(f"cadence must be > 0 rpm, got {self.cadence_rpm}.")
-        if not 0.0 <= self.stim_blend <= 1.0:
-            raise ValueError(f"stim_blend must lie in [0, 1], got {self.stim_blend}.")
         if self.intervals < 16:
             raise ValueError(f"intervals must be >= 16 (one per on/off phase), got {self.intervals}.")
 
@@ -99,6 +105,7 @@ class IsokineticSprint:
         # bounds keep IPOPT there (the adaptive update jumped to mu ~ 0.5 and lost it)
         seeded = dict(tol=s.tol, max_iter=s.max_iter, mu_strategy="monotone",
                       options={"mu_init": 1e-5, "bound_push": 1e-9, "bound_frac": 1e-9})
+        self._seeded_options = seeded
         self.seeded_solver = IpoptSolver(symbolic="MX", **seeded)
         # continuation steps that also start from the neighbour's multipliers (same NLP layout):
         # 107.5 -> 106.25 rpm took 43 iterations instead of 305
@@ -107,8 +114,11 @@ class IsokineticSprint:
         self.warm_solver = IpoptSolver(symbolic="MX", warm_start=True,
                                        **dict(seeded, options={**seeded["options"], **warm}))
         self.seeded_free_solver = IpoptSolver(symbolic="SX", **seeded)
+        self.warm_free_solver = IpoptSolver(symbolic="SX", warm_start=True,
+                                            **dict(seeded, options={**seeded["options"], **warm}))
         # STIM acting on q directly (q jumps to q0 at a switch-off): both force-velocity tails linear
-        self.linear_tails = not s.activation_dynamics or s.stim_blend > 0
+        self.linear_tails = (not s.activation_dynamics if s.force_velocity_tails is None
+                             else bool(s.force_velocity_tails))
         self._functions = self._build_functions()
 
     # ------------------------------------------------------------------ model as CasADi Functions
@@ -201,14 +211,11 @@ class IsokineticSprint:
         phi = ph.state("foot_angle", math.radians(60), math.radians(250), guess=guess.get("foot_angle"))
         w = ph.state("foot_velocity", -80.0, 80.0, scale=10.0, guess=guess.get("foot_velocity"))
         lce = ph.state("lce_rel", 0.3, 1.9, size=n, guess=guess.get("lce_rel"))
-        v_lo, v_up = s.ce_velocity_bounds or ((-12.5, 25.0) if s.activation_dynamics and not s.stim_blend
-                                               else (-20.0, 2000.0))
+        v_lo, v_up = s.ce_velocity_bounds or ((-20.0, 2000.0) if self.linear_tails else (-12.5, 25.0))
         v = ph.algebraic("v_ce", v_lo, v_up, size=n, scale=5.0, guess=guess.get("v_ce"))
         if s.activation_dynamics:
             g = ph.state("gamma_rel", 0.0, 1.0, size=n, guess=guess.get("gamma_rel"))
             ph.dynamics([(g, self.model.muscles.activation_dynamics.m * (stim - g))])
-            if s.stim_blend:
-                g = (1.0 - s.stim_blend) * g + s.stim_blend * stim
         else:
             g = stim
         args = (ph.time, phi, w, lce, v, g)
@@ -278,6 +285,68 @@ class IsokineticSprint:
         ocp.sprint_phase_guess = (t0 + np.concatenate([[0.0], np.cumsum(d_guess)[:-1]]), d_guess)
         return ocp
 
+    def build_smooth_on_off(self, on_off_deg, rise_deg=5.0, intervals=None, reserve_weight=None, guess=None):
+        """On/off with smooth switches on one fixed mesh (SPEC 4.2's alternative to phases): STIM_i
+        is a periodic box of crank angle, one onset and one on-duration per muscle (parameters [rad]),
+        its edges logistic steps rising 10-90 % over ``rise_deg`` (a constant: steepness
+        continuation without a rebuild).  No switch order: switches of different muscles may cross
+        or coincide.  Its result must be checked with hard switches (:meth:`forward_power`).
+        ``on_off_deg``: {muscle: (onset, offset)} crank deg, the parameters' guess; each onset may
+        move by up to half a cycle from it."""
+        P, n = self.period, self.n
+        names = self.model.names
+        missing = [m for m in names if m not in on_off_deg]
+        if missing:
+            raise ValueError(f"on_off_deg has no (onset, offset) for {missing}; give one per muscle of {names}.")
+        on0 = np.radians([float(on_off_deg[m][0]) for m in names])
+        dur0 = np.mod(np.radians([float(on_off_deg[m][1]) for m in names]) - on0, 2 * np.pi)
+        on0 = np.mod(on0, 2 * np.pi)
+        tag = "_reserve" if reserve_weight else ""
+        ocp = OptimalControlProblem(f"sprint_smooth_onoff{tag}_{self.settings.cadence_rpm:g}rpm")
+        ph = ocp.add_phase(P, intervals or self.settings.intervals, self.settings.scheme, name="cycle")
+        onset = ocp.parameter("onset", on0 - np.pi, on0 + np.pi, size=n, guess=on0)
+        duration = ocp.parameter("on_duration", 0.0, 2 * np.pi, size=n, guess=dur0)
+        rise = ocp.constant("stim_rise_rad", math.radians(rise_deg))
+        stim = smooth_on(self.omega * ph.time, onset, duration, rise)
+        reserve = ph.control("foot_reserve", -200.0, 200.0, scale=10.0, guess=0.0) if reserve_weight else None
+        power = self._declare(ph, stim, guess, reserve)
+        ocp.periodic()
+        ocp.sprint_power = ph.integral(power) / P
+        cost = 0.0
+        if reserve_weight:
+            ocp.reserve_cost = reserve_weight * ph.integral(reserve ** 2) / P
+            cost = ocp.reserve_cost * self.settings.power_scale_W
+        ocp.maximize(ocp.sprint_power - cost, scale=self.settings.power_scale_W)
+        ocp.sprint_stim = stim
+        return ocp
+
+    def solve_smooth_on_off(self, source, rise_deg=None, simulate=False):
+        """Smooth on/off seeded by an on/off optimum (``source``: SprintSolution or StoredOnOff, either
+        formulation, any cadence): its crank angles, and its states at the same crank angles.  A
+        smooth source of the same layout also lends its multipliers (warm start).  ``simulate``: for
+        a change of model, this model's muscles simulated along the source's foot motion
+        (:meth:`simulated_guess`) instead of the source's muscle states (Hatze m x 2 -> x 4 at 120
+        rpm: those start 0.37 infeasible and IPOPT crawled; simulated, 0.34 -> 1e-4 in 60 iterations)."""
+        rise = self.settings.smooth_rise_deg if rise_deg is None else rise_deg
+        r, P = self.period / source.period, self.period
+        ang = on_off_angles_of(source, self.model.names)
+        declared = None
+        if simulate:
+            src = source.solution
+
+            def foot_of(name, scale):
+                return lambda t: float(np.ravel(src.interpolate(name, [src.start_time + np.mod(t / r - src.start_time,
+                                                                                               source.period)]))[0]) / scale
+            declared = self.simulated_guess(ang, (foot_of("foot_angle", 1.0), foot_of("foot_velocity", r)))
+        ocp = self.build_smooth_on_off(ang, rise_deg=rise, guess=declared)
+        guess = None if simulate else _CycleGuess(source.solution, ([0.0], [P]), P, time_scale=r)
+        if is_smooth(source) and guess is not None:
+            guess.parameters = {k: np.asarray(v, float) for k, v in source.solution.parameters.items()}
+        lam = source.multipliers if is_smooth(source) and not simulate else None
+        if lam is not None and self.warm_free_solver.accepts(ocp, lam):
+            return self._solve(SMOOTH, ocp, guess=guess, solver=self.warm_free_solver, multipliers=lam)
+        return self._solve(SMOOTH, ocp, guess=guess, solver=self.seeded_free_solver)
+
     def _phase_durations_guess(self, events):
         """Phase durations [s] between the sorted events, each at least 1 % of the cycle (a phase
         of zero length has no direction to grow in), rescaled to sum to the period."""
@@ -310,6 +379,17 @@ class IsokineticSprint:
         return ocp
 
     def solve_free_bound(self, on_off: "SprintSolution"):
+        if on_off.kind == SMOOTH:
+            # no phases to put the mesh on: free STIM on the same uniform mesh, seeded by the smooth
+            # on/off (the interval-wise mean of its STIM); not a strict bound (the smooth STIM varies
+            # within an interval), hence kind "free_uniform_mesh"
+            sol, n = on_off.solution.phases[0], self.n
+
+            def stim(t):
+                return np.clip(np.ravel(sol.sample(on_off.ocp.sprint_stim, grid=np.atleast_1d(t))[1]), 0.0, 1.0)
+            ocp = self.build_free(guess={"stim": lambda t: stim(t)[:n]})
+            capped = IpoptSolver(symbolic="SX", **dict(self._seeded_options, max_iter=min(300, self.settings.max_iter)))
+            return self._solve("free_uniform_mesh", ocp, guess=on_off.solution, solver=capped)
         ocp = self.build_free_bound(on_off)
         return self._solve("free", ocp, guess=_CycleGuess(on_off.solution, ocp.sprint_phase_guess, self.period),
                            solver=self.seeded_solver)
@@ -583,6 +663,9 @@ class IsokineticSprint:
         multiplied), seeded by it: the mesh-convergence check of SPEC 5."""
         if int(factor) != factor or factor < 1:
             raise ValueError(f"factor must be a whole number >= 1, got {factor}.")
+        if on_off.kind == SMOOTH:
+            prob = IsokineticSprint(replace(self.settings, intervals=int(factor) * self.settings.intervals), self.model)
+            return prob.solve_smooth_on_off(on_off)
         return self.solve_on_off_continued(on_off, update_order=False, mesh_factor=int(factor))
 
     def solve_on_off_continued(self, source: "SprintSolution", intervals=None, update_order=True, mesh_factor=1):
@@ -666,9 +749,10 @@ def continue_on_off(settings: SprintSettings, source, step_rpm=5.0, model=None, 
         prob = IsokineticSprint(replace(settings, cadence_rpm=float(c_next)), model)
         # the order update (a second solve when a phase collapsed) only where the walk ends
         last = abs(c_next - target) < 1e-9
-        sol = prob.solve_on_off_continued(source, update_order=update_order and last)
+        sol = (prob.solve_smooth_on_off(source) if is_smooth(source)
+               else prob.solve_on_off_continued(source, update_order=update_order and last))
         info = dict(sol.summary(), cadence_rpm=float(c_next), from_rpm=float(c))
-        if sol.success:
+        if sol.success and not is_smooth(sol):
             info["shortest_phase_of_cycle"] = min(ps.duration for ps in sol.solution.phases) / prob.period
         steps.append(info)
         if log:
@@ -684,42 +768,87 @@ def continue_on_off(settings: SprintSettings, source, step_rpm=5.0, model=None, 
             return prob, sol, steps
 
 
-def continue_to_no_activation(settings: SprintSettings, source, step=0.1, min_step=None, model=None, log=None):
-    """On/off of the model without activation dynamics at ``settings.cadence_rpm`` from a standard
-    model's on/off optimum at the same cadence (``source``: SprintSolution or StoredOnOff): the
-    active state is driven by (1 - blend) gamma + blend STIM, blend stepped from 0 to 1 (halved
-    after a failed step down to ``min_step``, default step / 8; doubled again after a converged
-    one), then the model without gamma states is solved from the blend-1 optimum, where the gamma
-    states no longer act.  Returns (problem, solution, steps).  Measured at 120 rpm (steps of 0.1):
-    converges to blend 0.8, not beyond; switches of different muscles run into each other along
-    the chain and the standard model's order then limits the optimum (README, Known limitations)."""
-    if not 0 < step <= 1:
-        raise ValueError(f"step must lie in (0, 1], got {step}.")
-    min_step = step / 8 if min_step is None else min_step
-    std = replace(settings, activation_dynamics=True)
-    blend, h, steps = 0.0, step, []
-    while blend < 1.0 - 1e-12:
-        b = min(1.0, blend + h)
-        prob = IsokineticSprint(replace(std, stim_blend=b), model)
-        sol = prob.solve_on_off_continued(source, update_order=False)
-        steps.append(dict(sol.summary(), stim_blend=b))
+def continue_to_no_activation(settings: SprintSettings, source, model=None, log=None, rate_factor=2.0,
+                              max_rate_factor=32.0, min_rate_factor=2.0 ** 0.5, on_step=None):
+    """On/off of the model without activation dynamics (gamma = c STIM) at ``settings.cadence_rpm``
+    from an on/off optimum of the standard model at the same cadence (``source``: SprintSolution or
+    StoredOnOff; or of this model at another cadence, which is then continued in cadence alone).
+    Smooth switches (``build_smooth_on_off``): switches of different muscles run into each other
+    on the way and a phase order cannot follow them (README, Known limitations).  Hatze's rate
+    constant m is raised by ``rate_factor`` per step (calcium follows STIM ever faster; steps
+    shrink to ``min_rate_factor`` after a failure and grow back) up to ``max_rate_factor``, then
+    gamma = STIM is solved from there (or from the fastest m reached).  Every step uses the linear
+    force-velocity tails of the target model.  ``on_step(problem, solution)`` sees each converged
+    step.  Returns (problem, solution, steps)."""
+    if not rate_factor > 1 or not max_rate_factor > 1 or not 1 < min_rate_factor <= rate_factor:
+        raise ValueError(f"rate factors must exceed 1 (rate_factor {rate_factor}, min_rate_factor "
+                         f"{min_rate_factor} <= rate_factor, max_rate_factor {max_rate_factor}).")
+    std = IsokineticSprint(replace(settings, activation_dynamics=True, force_velocity_tails=True), model)
+    m0 = std.model.muscles.activation_dynamics.m
+    steps = []
+
+    def record(prob, sol, label):
+        steps.append(dict(sol.summary(), hatze_m=label, **({"mean_power_W": sol.mean_power_legs} if sol.success
+                                                           else {})))
         if log:
-            log(f"    on/off {settings.cadence_rpm:g} rpm, STIM blend {b:.3g}: {sol.status}")
-        if sol.success:
-            source, blend, h = sol, b, min(2 * h, step)
-        elif h / 2 >= min_step - 1e-12:
-            h /= 2
-        else:
-            return prob, sol, steps
-    prob = IsokineticSprint(replace(settings, activation_dynamics=False, stim_blend=0.0), model)
-    sol = prob.solve_on_off_continued(source, update_order=False)
-    steps.append(dict(sol.summary(), stim_blend="gamma = STIM"))
-    if log:
-        log(f"    on/off {settings.cadence_rpm:g} rpm, without activation dynamics: {sol.status}")
-    return prob, sol, steps
+            log(f"    smooth on/off {settings.cadence_rpm:g} rpm, Hatze m {label}: {sol.status}")
+
+    prob, sol = std, std.solve_smooth_on_off(source)
+    record(prob, sol, f"{m0:g} 1/s")
+    if not sol.success:
+        return prob, sol, steps
+    f, h = 1.0, rate_factor
+    while f < max_rate_factor * (1 - 1e-12):
+        f_next = min(f * h, max_rate_factor)
+        trial = std.with_hatze_rate(m0 * f_next)
+        out = trial.solve_smooth_on_off(sol, simulate=True)
+        record(trial, out, f"{m0 * f_next:g} 1/s")
+        if out.success:
+            prob, sol, f, h = trial, out, f_next, min(h * h, rate_factor)
+            if on_step:
+                on_step(trial, out)
+        elif math.sqrt(h) >= min_rate_factor * (1 - 1e-12):
+            h = math.sqrt(h)
+        else:  # gamma = STIM from the fastest converged m (at 120 rpm m x 64 failed from x 32)
+            break
+    final = IsokineticSprint(replace(settings, activation_dynamics=False), model)
+    out = final.solve_smooth_on_off(sol, simulate=True)
+    record(final, out, "gamma = c STIM")
+    return final, out, steps
 
 
-# ---------------------------------------------------------------------- helpers
+def is_smooth(source):
+    """Whether an on/off solution (SprintSolution or StoredOnOff) has smooth switches."""
+    return getattr(source, "kind", None) == SMOOTH or getattr(source, "formulation", None) == "smooth"
+
+
+def on_off_angles_of(source, names):
+    """{muscle: (onset, offset)} crank deg of an on/off SprintSolution or StoredOnOff."""
+    if hasattr(source, "on_off_angles"):
+        return source.on_off_angles()
+    P = source.period
+    ang = {}
+    for t, i, sign in source.solved_events():
+        ang.setdefault(names[i], [None, None])[0 if sign > 0 else 1] = float(np.mod(t, P) / P * 360.0)
+    return {m: tuple(ang[m]) for m in names}
+
+
+def smooth_on(theta, onset, duration, rise):
+    """Periodic smooth box of crank angle theta [rad] in [0, 2 pi]: ~1 from onset to onset +
+    duration (mod 2 pi), ~0 elsewhere; each edge a logistic step rising 10-90 % over ``rise``
+    [rad].  Onsets within [-pi, 3 pi] and durations within [0, 2 pi] (the copies below cover
+    them)."""
+    s = rise / (2.0 * math.log(9.0))
+
+    def step(x):
+        return 0.5 + 0.5 * ca.tanh(x / (2.0 * s))
+    out = 0
+    for k in range(-3, 2):
+        a = onset + 2 * math.pi * k
+        out = out + step(theta - a) - step(theta - a - duration)
+    return out
+
+
 class ForwardSimulationError(RuntimeError):
     """A forward simulation stopped at time ``t`` [s] (posture limit or integrator failure)."""
 
@@ -788,6 +917,9 @@ class _CycleGuess:
         self.phases = [_PhaseWindow(sol, float(a), float(d), period / time_scale, time_scale)
                        for a, d in zip(starts, durations)]
 
+    def parameter(self, name):
+        return self.parameters[name]
+
 
 class _PhaseWindow:
     def __init__(self, sol, start, duration, period, time_scale=1.0):
@@ -822,13 +954,16 @@ class StoredOnOff:
     5 % F_max between nodes and a 0.15 infeasible start).  Duck-types the parts of a
     SprintSolution that ``solve_on_off_continued`` reads."""
 
-    def __init__(self, cadence_rpm, events, durations, intervals, times, values, multipliers=None):
+    def __init__(self, cadence_rpm, events, durations, intervals, times, values, multipliers=None,
+                 formulation="phases", parameters=None):
         self.cadence_rpm = float(cadence_rpm)
+        self.formulation = formulation  # "phases" (build_on_off) or "smooth" (build_smooth_on_off)
         self.multipliers = None if multipliers is None else tuple(np.asarray(m, float) for m in multipliers)
         self.period = 60.0 / self.cadence_rpm
         self.events = [(float(t), int(i), int(sign)) for t, i, sign in events]
         self.durations, self.intervals = [float(d) for d in durations], [int(k) for k in intervals]
         self.solution = _SampledCycle(times, values, self.period)
+        self.solution.parameters = {k: np.asarray(v, float) for k, v in (parameters or {}).items()}
 
     def solved_events(self):
         return list(self.events)
@@ -848,19 +983,23 @@ class StoredOnOff:
                 values.setdefault(name, []).append(np.atleast_2d(v))
         values = {k: np.hstack(v).tolist() for k, v in values.items()}
         return cls(on_off.cadence_rpm, on_off.solved_events(), *on_off.phase_layout(), times, values,
-                   on_off.multipliers)
+                   on_off.multipliers, "smooth" if on_off.kind == SMOOTH else "phases",
+                   {k: np.asarray(v).tolist() for k, v in on_off.solution.parameters.items()})
 
     def to_dict(self):
         d = {"cadence_rpm": self.cadence_rpm, "events": self.events, "durations_s": self.durations,
              "intervals": self.intervals, "times": self.solution.times, "values": self.solution.values}
         if self.multipliers is not None:
             d["multipliers"] = [np.asarray(m).tolist() for m in self.multipliers]
+        if self.formulation != "phases":
+            d["formulation"] = self.formulation
+            d["parameters"] = {k: np.asarray(v).tolist() for k, v in self.solution.parameters.items()}
         return d
 
     @classmethod
     def from_dict(cls, d):
         return cls(d["cadence_rpm"], d["events"], d["durations_s"], d["intervals"], d["times"], d["values"],
-                   d.get("multipliers"))
+                   d.get("multipliers"), d.get("formulation", "phases"), d.get("parameters"))
 
 
 class _SampledCycle:
@@ -870,8 +1009,12 @@ class _SampledCycle:
     def __init__(self, times, values, period):
         self.times, self.values = times, values
         self.start_time, self.duration = 0.0, float(period)
+        self.parameters = {}
         self.phases = [self]
         self.names = list(values)
+
+    def parameter(self, name):
+        return self.parameters[name]
 
     def interpolate(self, name, times):
         arr = np.atleast_2d(np.asarray(self.values[name], float))
@@ -879,6 +1022,9 @@ class _SampledCycle:
         t = np.asarray(times, float)
         out = np.array([np.interp(t, tp, row, period=self.duration) for row in arr])
         return out[0] if arr.shape[0] == 1 else out
+
+
+SMOOTH = "on_off_smooth"  # kind of the smooth-switch on/off solutions
 
 
 class SprintSolution:
@@ -924,6 +1070,9 @@ class SprintSolution:
         for ps in self.solution.phases:
             if "stim" in ps.names:
                 t, u = ps.nodes("stim")
+            elif self.kind == SMOOTH:
+                t, u = ps.sample(self.ocp.sprint_stim, grid="control")
+                u = np.atleast_2d(u).reshape(self.problem.n, -1)
             else:
                 t = ps.grid("control")
                 k = ps.phase.index
@@ -935,6 +1084,11 @@ class SprintSolution:
 
     def on_off_angles(self):
         """{muscle: (onset_deg, offset_deg)} for on/off solutions (crank angle, 0 = TDC)."""
+        if self.kind == SMOOTH:
+            on = np.degrees(self.solution.parameter("onset"))
+            dur = np.degrees(self.solution.parameter("on_duration"))
+            return {m: (float(np.mod(a, 360.0)), float(np.mod(a + d, 360.0)))
+                    for m, a, d in zip(self.problem.model.names, np.atleast_1d(on), np.atleast_1d(dur))}
         if self.kind != "on_off":
             raise ValueError("on/off angles exist only for on/off solutions.")
         P = self.problem.period
@@ -951,11 +1105,16 @@ class SprintSolution:
         return {(names[i], s): starts[k] for k, (_, i, s) in enumerate(self.ocp.sprint_events)}
 
     def phase_layout(self):
-        """(durations [s], mesh intervals) of the on/off phases."""
+        """(durations [s], mesh intervals) of the on/off phases (smooth on/off: its one phase)."""
         return ([ps.duration for ps in self.solution.phases], [ps.phase.intervals for ps in self.solution.phases])
 
     def solved_events(self):
         """The on/off events at their optimal times: (time [s], muscle index, +1 on / -1 off)."""
+        if self.kind == SMOOTH:
+            P, names = self.period, self.problem.model.names
+            ang = self.on_off_angles()
+            return sort_events([(ang[m][k] / 360.0 * P, i, sign) for i, m in enumerate(names)
+                                for k, sign in ((0, +1), (1, -1))], P)
         return [(ps.start_time, i, sign) for ps, (_, i, sign) in zip(self.solution.phases, self.ocp.sprint_events)]
 
     def swapped_events(self, tol=1e-3):
@@ -998,6 +1157,8 @@ class SprintSolution:
             v = np.atleast_2d(ps.interpolate("v_ce", tt)).reshape(n, -1)
             if "stim" in ps.names:
                 st = np.atleast_2d(ps.interpolate("stim", tt)).reshape(n, -1)
+            elif self.kind == SMOOTH:
+                st = np.atleast_2d(ps.sample(self.ocp.sprint_stim, grid=tt)[1]).reshape(n, -1)
             else:
                 pat = pattern_of_phases(self.ocp.sprint_events, n)[ps.phase.index]
                 st = np.repeat(np.asarray(pat)[:, None], len(tt), axis=1)
@@ -1053,6 +1214,8 @@ class SprintSolution:
         prob, sol = self.problem, self.solution
         n, P = prob.n, prob.period
         x0 = self.state_at(sol.phases[0].start_time)
+        if self.kind == SMOOTH:  # hard switches at the optimal angles: SPEC 4.2's check of smooth on/off
+            return prob.forward_power(self.on_off_angles(), cycles=1, x0=x0)
         segs = []
         for ps in sol.phases:
             if ps.duration <= 1e-12:

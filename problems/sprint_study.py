@@ -1,9 +1,11 @@
 """The van Soest & Casius (2000) study: isokinetic sprint power vs cadence, with and without
 activation dynamics.  ``cyclingocp sprint`` runs it; results go to ``results/van_soest/``.
 
-Each (model, cadence) point is solved in a worker (see :mod:`problems.sweep`): free STIM (upper
-bound), then one onset/offset per muscle seeded by it; the nearest solved cadence seeds the
-free-STIM solve of the next one.
+Each (model, cadence) point is solved in a worker (see :mod:`problems.sweep`).  Standard model:
+free STIM, then one onset/offset per muscle seeded by it (phases) at the first point; every other
+point continues its nearest solved neighbour's on/off in cadence.  Model without activation
+dynamics: its first point comes from the standard model's on/off at the same cadence by the
+Hatze-rate homotopy (smooth switches), the others by continuation in cadence.
 """
 from __future__ import annotations
 
@@ -63,9 +65,9 @@ class SprintStudySettings:
     # (6 of 6 points, 160-330 s each) while collapsed phases stayed at zero length
     order_update: bool = False
     # the model without activation dynamics is reached from the standard model's on/off at the same
-    # cadence by blending STIM into the active state's input in steps of this (see
-    # problems.sprint.continue_to_no_activation); the Hatze-rate homotopy stalled at its first step
-    stim_blend_step: float = 0.1
+    # cadence by raising Hatze's rate constant m in steps of this factor (smooth on/off, see
+    # problems.sprint.continue_to_no_activation)
+    hatze_rate_step: float = 2.0
 
     def __post_init__(self):
         unknown = [m for m in self.models if m not in MODELS]
@@ -95,12 +97,13 @@ def _log(message):  # from a worker process: progress of the continuation steps
 def _on_off_from_seed(args, settings, seed, study):
     """(problem, on/off solution, steps) continued from a solved neighbour, or None."""
     stored = StoredOnOff.from_dict(seed["on_off_seed"])
+    full_budget = settings  # the Hatze-rate steps: 233-379 iterations each at 120 and 150 rpm
     settings = replace(settings, max_iter=study.continuation_max_iter)
     if seed["model"] == args["model"]:
         return continue_on_off(settings, stored, study.cadence_step_rpm, log=_log, update_order=study.order_update)
     if seed["model"] != "standard" or args["model"] != "no_activation_dynamics":
         return None
-    # standard -> no activation dynamics: cadence first (standard model), then the STIM blend
+    # standard -> no activation dynamics: cadence first (standard model), then the Hatze-rate homotopy
     steps = []
     source = stored
     std = replace(settings, activation_dynamics=True)
@@ -108,7 +111,7 @@ def _on_off_from_seed(args, settings, seed, study):
         prob, source, steps = continue_on_off(std, stored, study.cadence_step_rpm, log=_log, update_order=False)
         if not source.success:
             return prob, source, steps
-    prob, sol, more = continue_to_no_activation(settings, source, study.stim_blend_step, log=_log)
+    prob, sol, more = continue_to_no_activation(full_budget, source, log=_log, rate_factor=study.hatze_rate_step)
     return prob, sol, steps + more
 
 
@@ -232,7 +235,8 @@ def write_outputs(results, settings, out: Path, wall_time):
             continue
         best = ok.loc[ok.on_off_power_W.idxmax()]
         summary["models"][m] = {"optimal_cadence_rpm": float(best.cadence_rpm), "max_power_W": float(best.on_off_power_W),
-                                "free_power_at_optimum_W": float(best.free_power_W),
+                                "free_power_at_optimum_W": (None if pd.isna(best.free_power_W)
+                                                            else float(best.free_power_W)),
                                 "optimum_at_sweep_edge": bool(best.cadence_rpm in (ok.cadence_rpm.min(), ok.cadence_rpm.max())
                                                               and len(ok) > 1)}
     summary["vasti_ce_velocity_of_max_power_lopt_s"] = v_opt

@@ -153,20 +153,59 @@ def test_stored_seed_carries_the_multipliers(solved):
         np.testing.assert_array_equal(a, b)
 
 
-def test_stim_blend_step_moves_towards_the_model_without_activation_dynamics(solved):
-    """The first step of the continuation to gamma = STIM (blend 0.1 of STIM in the active
-    state's input) converges from the standard optimum and gains power: a faster active state."""
-    from dataclasses import replace
-
-    from problems.sprint import StoredOnOff
-
+@pytest.fixture(scope="module")
+def smooth(solved):
+    """The smooth-switch on/off problem seeded by the phase optimum (SPEC 4.2's alternative)."""
     prob, res = solved
-    p = IsokineticSprint(replace(prob.settings, stim_blend=0.1, max_iter=400))
-    sol = p.solve_on_off_continued(StoredOnOff.of(res["on_off"]), update_order=False)
+    sol = prob.solve_smooth_on_off(res["on_off"])
     assert sol.success, sol.status
-    assert sol.mean_power > res["on_off"].mean_power
-    with pytest.raises(ValueError, match="stim_blend"):
-        SprintSettings(stim_blend=1.5)
+    return sol
+
+
+def test_smooth_on_off_reproduces_the_phase_optimum_and_its_hard_switches(solved, smooth):
+    """Both on/off formulations find one optimum: power within 0.3 %, each angle within 2 deg; the
+    smooth switches replaced by hard ones (scipy, exact model) keep the power within 0.5 %."""
+    _, res = solved
+    assert smooth.mean_power == pytest.approx(res["on_off"].mean_power, rel=3e-3)
+    a, b = smooth.on_off_angles(), res["on_off"].on_off_angles()
+    for m in a:
+        for x, y in zip(a[m], b[m]):
+            assert abs((x - y + 180.0) % 360.0 - 180.0) < 2.0, (m, a[m], b[m])
+    assert smooth.resimulate() == pytest.approx(smooth.mean_power, rel=5e-3)
+    assert abs(smooth.energy_balance()["imbalance_J"]) < 1e-3 * smooth.energy_balance()["muscle_work_J"]
+
+
+def test_smooth_seed_round_trips_with_its_angles_and_multipliers(solved, smooth):
+    import json
+
+    from problems.sprint import StoredOnOff, is_smooth, on_off_angles_of
+
+    prob, _ = solved
+    back = StoredOnOff.from_dict(json.loads(json.dumps(StoredOnOff.of(smooth).to_dict())))
+    assert is_smooth(back) and not is_smooth(StoredOnOff.of(solved[1]["on_off"]))
+    for m, (on, off) in on_off_angles_of(back, prob.model.names).items():
+        assert (on, off) == pytest.approx(smooth.on_off_angles()[m], abs=1e-9)
+    np.testing.assert_array_equal(back.multipliers[0], smooth.multipliers[0])
+    np.testing.assert_allclose(back.solution.parameter("onset"), smooth.solution.parameter("onset"))
+
+
+def test_smooth_box_is_the_hard_box_away_from_its_edges():
+    """The smooth STIM equals the bang-bang one (also across 0 deg) beyond a few rise widths of an edge."""
+    import casadi as ca
+
+    from problems.sprint import _on, smooth_on
+
+    th = ca.SX.sym("th")
+    f = ca.Function("f", [th], [smooth_on(th, math_rad(300.0), math_rad(100.0), math_rad(2.0))])
+    for deg in np.arange(0.0, 360.0, 0.5):
+        if min(abs((deg - e + 180) % 360 - 180) for e in (300.0, 40.0)) < 8.0:  # 4 rise widths
+            continue
+        assert float(f(math_rad(deg))) == pytest.approx(_on(deg, 300.0, 40.0, 360.0), abs=1e-6), deg
+    assert float(f(math_rad(300.0))) == pytest.approx(0.5, abs=1e-9)
+
+
+def math_rad(deg):
+    return float(np.radians(deg))
 
 
 def test_simulated_guess_satisfies_the_muscle_equilibrium_of_the_model_without_activation_dynamics(solved):
@@ -197,3 +236,20 @@ def test_simulated_guess_satisfies_the_muscle_equilibrium_of_the_model_without_a
         old.append(np.abs(np.ravel(eq(t, phi, w, x[2:2 + new.n] / lopt, v_old, stim_of(t)))).max())
     assert max(simulated) < 0.02  # [F_max]
     assert max(old) > 10 * max(simulated)
+
+
+@pytest.mark.slow
+def test_hatze_rate_homotopy_reaches_the_model_without_activation_dynamics(solved):
+    """Standard on/off -> gamma = c STIM at 120 rpm (~15 min): every step converges, power rises
+    with Hatze's rate m (a faster active state), and the end re-simulates with hard switches
+    within 0.5 %."""
+    from problems.sprint import continue_to_no_activation
+
+    prob, res = solved
+    new, sol, steps = continue_to_no_activation(SprintSettings(cadence_rpm=120.0, activation_dynamics=False),
+                                                res["on_off"])
+    assert sol.success, steps
+    assert not new.settings.activation_dynamics
+    powers = [st["mean_power_W"] for st in steps if st["success"]]
+    assert powers[-1] > powers[0] and powers[1] > powers[0]
+    assert sol.resimulate() == pytest.approx(sol.mean_power, rel=5e-3)
