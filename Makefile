@@ -15,16 +15,17 @@ $(STAMP): pyproject.toml
 run: $(STAMP)
 	$(BIN)/cyclingocp workloop --out results/martin_nichols
 	$(BIN)/cyclingocp demo --out results/demo
-	$(BIN)/cyclingocp sprint --sweep $(SPRINT_SOLVED) --model standard --skip-failed --out results/van_soest
+	$(BIN)/cyclingocp sprint --sweep $(SPRINT_SOLVED) --model both --stored-only --out results/van_soest
 	$(BIN)/cyclingocp startup --skip-failed --out results/raasch
 
-# the sprint cadences [rpm] whose points are committed in results/van_soest/points (make run
-# regenerates their tables and figures in seconds; each missing point costs 4-25 min)
+# the sprint cadences [rpm] whose points are committed in results/van_soest/points: make run
+# regenerates their tables and figures in seconds from them (--stored-only: a cadence one model
+# lacks is listed as not solved); make sprint-sweep solves missing points (4-25 min each)
 SPRINT_SOLVED := 90:190:10
 
 # extends the committed power-cadence sweep to 60-240 rpm (resumes; hours on 2 cores, see README)
 sprint-sweep: $(STAMP)
-	$(BIN)/cyclingocp sprint --sweep 60:240:10 --model standard --out results/van_soest
+	$(BIN)/cyclingocp sprint --sweep 60:240:10 --model both --out results/van_soest
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

@@ -49,6 +49,9 @@ def main(argv=None):
     sp.add_argument("--workers", type=int, default=2, help="parallel processes (default 2)")
     sp.add_argument("--skip-failed", action="store_true",
                     help="keep points stored as failed instead of solving them again (and exit 0 with them)")
+    sp.add_argument("--stored-only", action="store_true",
+                    help="solve nothing: write the tables and figures from the points stored in <out>/points "
+                         "(missing cadences are listed as not solved); implies --skip-failed")
     sp.add_argument("--out", default="results/van_soest", help="output folder (default: results/van_soest); "
                                                                "finished points in <out>/points are reused")
     st = sub.add_parser("startup", help="Raasch et al. 1997: two-leg maximum-speed start-up from rest, the optimal "
@@ -114,11 +117,14 @@ def main(argv=None):
                                            workers=args.workers)
         except ValueError as exc:
             p.error(str(exc))
-        summary = run_study(settings, args.out, retry_failed=not args.skip_failed)
+        keep = args.skip_failed or args.stored_only
+        summary = run_study(settings, args.out, retry_failed=not keep, solve_missing=not args.stored_only)
         if summary["failed_points"]:
             print(f"failed points (status in {args.out}/power_cadence.csv): {', '.join(summary['failed_points'])}")
+        if summary.get("not_solved"):
+            print(f"not solved (no stored point): {', '.join(summary['not_solved'])}")
         # --skip-failed regenerates from disk: stored failures are reported, not new errors
-        return 0 if args.skip_failed or not summary["failed_points"] else 1
+        return 0 if keep or not summary["failed_points"] else 1
     if args.command == "startup":
         from .startup import StartupSettings
         from .startup_study import run_startup

@@ -769,11 +769,10 @@ def continue_on_off(settings: SprintSettings, source, step_rpm=5.0, model=None, 
 
 
 def continue_to_no_activation(settings: SprintSettings, source, model=None, log=None, rate_factor=2.0,
-                              max_rate_factor=32.0, min_rate_factor=2.0 ** 0.5, on_step=None):
+                              max_rate_factor=16.0, min_rate_factor=2.0 ** 0.5, on_step=None):
     """On/off of the model without activation dynamics (gamma = c STIM) at ``settings.cadence_rpm``
     from an on/off optimum of the standard model at the same cadence (``source``: SprintSolution or
-    StoredOnOff; or of this model at another cadence, which is then continued in cadence alone).
-    Smooth switches (``build_smooth_on_off``): switches of different muscles run into each other
+    StoredOnOff, either formulation).  Smooth switches (``build_smooth_on_off``): switches of different muscles run into each other
     on the way and a phase order cannot follow them (README, Known limitations).  Hatze's rate
     constant m is raised by ``rate_factor`` per step (calcium follows STIM ever faster; steps
     shrink to ``min_rate_factor`` after a failure and grow back) up to ``max_rate_factor``, then
@@ -809,10 +808,12 @@ def continue_to_no_activation(settings: SprintSettings, source, model=None, log=
                 on_step(trial, out)
         elif math.sqrt(h) >= min_rate_factor * (1 - 1e-12):
             h = math.sqrt(h)
-        else:  # gamma = STIM from the fastest converged m (at 120 rpm m x 64 failed from x 32)
+        else:  # gamma = STIM from the fastest converged m
             break
     final = IsokineticSprint(replace(settings, activation_dynamics=False), model)
-    out = final.solve_smooth_on_off(sol, simulate=True)
+    # from the last m's own states: at 120 rpm, m x 16 -> gamma = STIM converged that way (960
+    # iterations) and the simulated guess failed from m x 32 (restoration)
+    out = final.solve_smooth_on_off(sol)
     record(final, out, "gamma = c STIM")
     return final, out, steps
 

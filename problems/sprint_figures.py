@@ -80,3 +80,15 @@ def make_figures(results, table, summary, settings, out: Path):
         ax.plot(tr["crank_deg"], tr["radial_force_N"], ".", ms=2, label=f"radial (outward +), {LABELS[m]}")
     _crank_axis(ax)
     _save(fig, ax, out / "pedal_forces_120rpm.png", ylabel="pedal force, one leg [N]")
+    # power vs Hatze's rate constant (the homotopy to gamma = STIM at 120 rpm)
+    rate = summary.get("hatze_rate_120rpm")
+    if rate:
+        fig, ax = plt.subplots(figsize=(6, 4))
+        finite = [r for r in rate if r["hatze_m_per_s"] is not None]
+        ax.semilogx([r["hatze_m_per_s"] for r in finite], [r["on_off_power_W"] for r in finite], "o-",
+                    label="Hatze activation, rate constant m (standard m = 11.25 1/s)")
+        for r in rate:
+            if r["hatze_m_per_s"] is None:
+                ax.axhline(r["on_off_power_W"], color="k", ls="--", label="without activation dynamics (gamma = c STIM)")
+        _save(fig, ax, out / "power_vs_hatze_rate_120rpm.png", "Hatze rate constant m [1/s]",
+              "mean crank power at 120 rpm, two legs [W]")

@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 
 from .sprint import IsokineticSprint, SprintSettings, StoredOnOff, continue_on_off, continue_to_no_activation
-from .sweep import run_sweep
+from .sweep import load_point, run_sweep
 
 MODELS = {"standard": True, "no_activation_dynamics": False}  # name -> activation dynamics on?
 
@@ -175,9 +175,11 @@ def solve_point(args, seed=None, study: "SprintStudySettings | None" = None):
     return out
 
 
-def run_study(settings: SprintStudySettings, out="results/van_soest", executor=None, log=print, retry_failed=True):
+def run_study(settings: SprintStudySettings, out="results/van_soest", executor=None, log=print, retry_failed=True,
+              solve_missing=True):
     """Solve every (model, cadence) not yet in ``<out>/points`` and write the tables and figures.
-    ``retry_failed=False`` keeps stored failures (regenerates the outputs from disk)."""
+    ``retry_failed=False`` keeps stored failures; ``solve_missing=False`` solves nothing (outputs
+    from the stored points; the missing ones listed in the summary's ``not_solved``)."""
     out = Path(out)
     # the first point to run is the one nearest 120 rpm (solved from the reference guess); the rest
     # follow outwards, each continued from its nearest solved neighbour
@@ -186,9 +188,15 @@ def run_study(settings: SprintStudySettings, out="results/van_soest", executor=N
     log(f"sprint study: {len(points)} point(s) ({', '.join(settings.models)}; "
         f"{', '.join(f'{c:g}' for c in settings.cadences_rpm)} rpm), {settings.workers} worker(s)")
     t0 = time.perf_counter()
-    results = run_sweep(points, partial(solve_point, study=settings), out / "points", executor=executor,
-                        workers=settings.workers, distance=distance, log=log, retry_failed=retry_failed)
+    if solve_missing:
+        results = run_sweep(points, partial(solve_point, study=settings), out / "points", executor=executor,
+                            workers=settings.workers, distance=distance, log=log, retry_failed=retry_failed)
+    else:
+        results = {k: load_point(out / "points", k) for k, _ in points}
     summary = write_outputs(results, settings, out, time.perf_counter() - t0)
+    summary["not_solved"] = [k for k, r in results.items() if r is None]
+    if summary["not_solved"]:  # also on disk: a reader of summary.json sees the gaps
+        (out / "summary.json").write_text(json.dumps(summary, indent=1))
     log(f"wrote {out}/: " + "; ".join(f"{m}: optimum {v['optimal_cadence_rpm']:g} rpm, {v['max_power_W']:.0f} W"
                                        for m, v in summary["models"].items() if v.get("optimal_cadence_rpm")))
     return summary
@@ -207,6 +215,24 @@ def ce_velocity_of_max_power(muscles, index):
     return float(r.x)
 
 
+def hatze_rate_table(point):
+    """Power vs Hatze's rate constant m along the homotopy that reached ``point`` (a point of the
+    model without activation dynamics seeded by the standard model): m [1/s], the calcium time
+    constant 1/m [ms], smooth on/off power [W, two legs]; None if the point has no such steps."""
+    if not (point and point.get("success")):
+        return None
+    rows = []
+    for st in point.get("continuation", []):
+        label = str(st.get("hatze_m", ""))
+        if not label or not st.get("success"):
+            continue
+        m = None if label.startswith("gamma") else float(label.split()[0])  # None: gamma = c STIM
+        rows.append({"hatze_m_per_s": m, "calcium_time_constant_ms": 0.0 if m is None else 1e3 / m,
+                     "on_off_power_W": st["mean_power_W"],
+                     "iterations": st.get("iterations"), "solve_time_s": st.get("build_and_solve_time_s")})
+    return pd.DataFrame(rows) if rows else None
+
+
 def write_outputs(results, settings, out: Path, wall_time):
     out.mkdir(parents=True, exist_ok=True)
     rows = []
@@ -222,7 +248,7 @@ def write_outputs(results, settings, out: Path, wall_time):
     table = pd.DataFrame(rows).sort_values(["model", "cadence_rpm"])
     table.to_csv(out / "power_cadence.csv", index=False, float_format="%.6g")
     summary = {"wall_time_s": wall_time, "settings": asdict(settings), "models": {},
-               "failed_points": [k for k, r in results.items() if not (r or {}).get("success")],
+               "failed_points": [k for k, r in results.items() if r is not None and not r.get("success")],
                "power_reported_for": "two legs (single-leg model doubled, as van Soest & Casius)"}
     from .van_soest_casius import build_model
 
@@ -246,6 +272,11 @@ def write_outputs(results, settings, out: Path, wall_time):
             pd.DataFrame([{"muscle": k, "onset_deg": v[0], "offset_deg": v[1]} for k, v in r["on_off_deg"].items()]) \
                 .to_csv(out / ("stim_120rpm.csv" if m == "standard" else f"stim_120rpm_{m}.csv"), index=False,
                         float_format="%.3f")
+    rate = hatze_rate_table(results.get(point_key("no_activation_dynamics", 120.0)))
+    if rate is not None:
+        rate.to_csv(out / "hatze_rate_120rpm.csv", index=False, float_format="%.6g")
+        summary["hatze_rate_120rpm"] = [{k: (None if isinstance(v, float) and np.isnan(v) else v) for k, v in r.items()}
+                                        for r in rate.to_dict(orient="records")]
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     from .sprint_figures import make_figures
 

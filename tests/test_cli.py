@@ -42,3 +42,26 @@ def test_bad_arguments_exit_with_a_message(args, message, capsys, tmp_path):
         main(args + ["--out", str(tmp_path)])
     assert exc.value.code == 2
     assert message in capsys.readouterr().err
+
+
+def test_sprint_stored_only_writes_outputs_from_the_stored_points_and_solves_nothing(tmp_path, capsys):
+    """`--stored-only` (what `make run` uses): the committed 120 rpm point becomes the table, the
+    figures and the summary in seconds; 130 rpm, not stored, is listed as not solved, not solved."""
+    import shutil
+    import time
+    from pathlib import Path
+
+    src = Path(__file__).resolve().parents[1] / "results" / "van_soest" / "points" / "standard_120rpm.json"
+    (tmp_path / "points").mkdir()
+    shutil.copy(src, tmp_path / "points" / src.name)
+    t0 = time.perf_counter()
+    assert main(["sprint", "--sweep", "120,130", "--model", "standard", "--stored-only", "--out", str(tmp_path)]) == 0
+    assert time.perf_counter() - t0 < 60
+    table = pd.read_csv(tmp_path / "power_cadence.csv")
+    assert list(table.cadence_rpm) == [120.0]
+    stored = json.loads(src.read_text())
+    assert table.on_off_power_W.iloc[0] == pytest.approx(stored["on_off_power_W"], rel=1e-5)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["not_solved"] == ["standard_130rpm"] and summary["failed_points"] == []
+    assert not (tmp_path / "points" / "standard_130rpm.json").exists()
+    assert "not solved" in capsys.readouterr().out

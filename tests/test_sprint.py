@@ -253,3 +253,20 @@ def test_hatze_rate_homotopy_reaches_the_model_without_activation_dynamics(solve
     powers = [st["mean_power_W"] for st in steps if st["success"]]
     assert powers[-1] > powers[0] and powers[1] > powers[0]
     assert sol.resimulate() == pytest.approx(sol.mean_power, rel=5e-3)
+
+
+def test_hatze_rate_table_reads_the_homotopy_steps_of_a_point():
+    """The power-vs-m table of a no-activation point: converged steps only, gamma = STIM as m = None
+    with a zero time constant, tau = 1/m in ms; None for a failed point or one without such steps."""
+    from problems.sprint_study import hatze_rate_table
+
+    steps = [{"hatze_m": "11.25 1/s", "success": True, "mean_power_W": 1296.0},
+             {"hatze_m": "45 1/s", "success": False},
+             {"hatze_m": "22.5 1/s", "success": True, "mean_power_W": 1442.0},
+             {"hatze_m": "gamma = c STIM", "success": True, "mean_power_W": 1500.0}]
+    t = hatze_rate_table({"success": True, "continuation": steps})
+    assert list(t.on_off_power_W) == [1296.0, 1442.0, 1500.0]
+    assert t.calcium_time_constant_ms.iloc[0] == pytest.approx(1e3 / 11.25)
+    assert np.isnan(t.hatze_m_per_s.iloc[-1]) and t.calcium_time_constant_ms.iloc[-1] == 0.0
+    assert hatze_rate_table({"success": False, "continuation": steps}) is None
+    assert hatze_rate_table({"success": True, "continuation": [{"cadence_rpm": 125.0, "success": True}]}) is None
