@@ -197,7 +197,8 @@ def run_study(settings: SprintStudySettings, out="results/van_soest", executor=N
     summary["not_solved"] = [k for k, r in results.items() if r is None]
     if summary["not_solved"]:  # also on disk: a reader of summary.json sees the gaps
         (out / "summary.json").write_text(json.dumps(summary, indent=1))
-    log(f"wrote {out}/: " + "; ".join(f"{m}: optimum {v['optimal_cadence_rpm']:g} rpm, {v['max_power_W']:.0f} W"
+    log(f"wrote {out}/: " + "; ".join(f"{m}: best {v['optimal_cadence_rpm']:g} rpm, {v['max_power_W']:.0f} W"
+                                       + (" (at the edge of the solved cadences)" if v["optimum_at_sweep_edge"] else "")
                                        for m, v in summary["models"].items() if v.get("optimal_cadence_rpm")))
     return summary
 
@@ -263,8 +264,10 @@ def write_outputs(results, settings, out: Path, wall_time):
         summary["models"][m] = {"optimal_cadence_rpm": float(best.cadence_rpm), "max_power_W": float(best.on_off_power_W),
                                 "free_power_at_optimum_W": (None if pd.isna(best.free_power_W)
                                                             else float(best.free_power_W)),
-                                "optimum_at_sweep_edge": bool(best.cadence_rpm in (ok.cadence_rpm.min(), ok.cadence_rpm.max())
-                                                              and len(ok) > 1)}
+                                # a single solved point is its own edge: no optimum in cadence yet
+                                "optimum_at_sweep_edge": bool(best.cadence_rpm in (ok.cadence_rpm.min(),
+                                                                                   ok.cadence_rpm.max())),
+                                "cadences_solved": int(len(ok))}
     summary["vasti_ce_velocity_of_max_power_lopt_s"] = v_opt
     r120 = {m: results.get(point_key(m, 120.0)) for m in settings.models}
     for m, r in r120.items():
