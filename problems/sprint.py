@@ -285,11 +285,11 @@ class IsokineticSprint:
         ocp.sprint_phase_guess = (t0 + np.concatenate([[0.0], np.cumsum(d_guess)[:-1]]), d_guess)
         return ocp
 
-    def build_smooth_on_off(self, on_off_deg, rise_deg=5.0, intervals=None, reserve_weight=None, guess=None):
+    def build_smooth_on_off(self, on_off_deg, rise_deg=None, intervals=None, guess=None):
         """On/off with smooth switches on one fixed mesh (SPEC 4.2's alternative to phases): STIM_i
         is a periodic box of crank angle, one onset and one on-duration per muscle (parameters [rad]),
-        its edges logistic steps rising 10-90 % over ``rise_deg`` (a constant: steepness
-        continuation without a rebuild).  No switch order: switches of different muscles may cross
+        its edges logistic steps rising 10-90 % over ``rise_deg`` (default
+        ``settings.smooth_rise_deg``; a constant: steepness continuation without a rebuild).  No switch order: switches of different muscles may cross
         or coincide.  Its result must be checked with hard switches (:meth:`forward_power`).
         ``on_off_deg``: {muscle: (onset, offset)} crank deg, the parameters' guess; each onset may
         move by up to half a cycle from it."""
@@ -301,22 +301,17 @@ class IsokineticSprint:
         on0 = np.radians([float(on_off_deg[m][0]) for m in names])
         dur0 = np.mod(np.radians([float(on_off_deg[m][1]) for m in names]) - on0, 2 * np.pi)
         on0 = np.mod(on0, 2 * np.pi)
-        tag = "_reserve" if reserve_weight else ""
-        ocp = OptimalControlProblem(f"sprint_smooth_onoff{tag}_{self.settings.cadence_rpm:g}rpm")
+        rise_deg = self.settings.smooth_rise_deg if rise_deg is None else rise_deg
+        ocp = OptimalControlProblem(f"sprint_smooth_onoff_{self.settings.cadence_rpm:g}rpm")
         ph = ocp.add_phase(P, intervals or self.settings.intervals, self.settings.scheme, name="cycle")
         onset = ocp.parameter("onset", on0 - np.pi, on0 + np.pi, size=n, guess=on0)
         duration = ocp.parameter("on_duration", 0.0, 2 * np.pi, size=n, guess=dur0)
         rise = ocp.constant("stim_rise_rad", math.radians(rise_deg))
         stim = smooth_on(self.omega * ph.time, onset, duration, rise)
-        reserve = ph.control("foot_reserve", -200.0, 200.0, scale=10.0, guess=0.0) if reserve_weight else None
-        power = self._declare(ph, stim, guess, reserve)
+        power = self._declare(ph, stim, guess)
         ocp.periodic()
         ocp.sprint_power = ph.integral(power) / P
-        cost = 0.0
-        if reserve_weight:
-            ocp.reserve_cost = reserve_weight * ph.integral(reserve ** 2) / P
-            cost = ocp.reserve_cost * self.settings.power_scale_W
-        ocp.maximize(ocp.sprint_power - cost, scale=self.settings.power_scale_W)
+        ocp.maximize(ocp.sprint_power, scale=self.settings.power_scale_W)
         ocp.sprint_stim = stim
         return ocp
 
@@ -327,7 +322,6 @@ class IsokineticSprint:
         a change of model, this model's muscles simulated along the source's foot motion
         (:meth:`simulated_guess`) instead of the source's muscle states (Hatze m x 2 -> x 4 at 120
         rpm: those start 0.37 infeasible and IPOPT crawled; simulated, 0.34 -> 1e-4 in 60 iterations)."""
-        rise = self.settings.smooth_rise_deg if rise_deg is None else rise_deg
         r, P = self.period / source.period, self.period
         ang = on_off_angles_of(source, self.model.names)
         declared = None
@@ -338,7 +332,7 @@ class IsokineticSprint:
                 return lambda t: float(np.ravel(src.interpolate(name, [src.start_time + np.mod(t / r - src.start_time,
                                                                                                source.period)]))[0]) / scale
             declared = self.simulated_guess(ang, (foot_of("foot_angle", 1.0), foot_of("foot_velocity", r)))
-        ocp = self.build_smooth_on_off(ang, rise_deg=rise, guess=declared)
+        ocp = self.build_smooth_on_off(ang, rise_deg=rise_deg, guess=declared)
         guess = None if simulate else _CycleGuess(source.solution, ([0.0], [P]), P, time_scale=r)
         if is_smooth(source) and guess is not None:
             guess.parameters = {k: np.asarray(v, float) for k, v in source.solution.parameters.items()}
@@ -381,8 +375,8 @@ class IsokineticSprint:
     def solve_free_bound(self, on_off: "SprintSolution"):
         if on_off.kind == SMOOTH:
             # no phases to put the mesh on: free STIM on the same uniform mesh, seeded by the smooth
-            # on/off (the interval-wise mean of its STIM); not a strict bound (the smooth STIM varies
-            # within an interval), hence kind "free_uniform_mesh"
+            # on/off's STIM; not a strict bound (the smooth STIM varies within an interval, so it is
+            # not a feasible point of this problem), hence kind "free_uniform_mesh"
             sol, n = on_off.solution.phases[0], self.n
 
             def stim(t):
@@ -772,8 +766,9 @@ def continue_to_no_activation(settings: SprintSettings, source, model=None, log=
                               max_rate_factor=16.0, min_rate_factor=2.0 ** 0.5, on_step=None):
     """On/off of the model without activation dynamics (gamma = c STIM) at ``settings.cadence_rpm``
     from an on/off optimum of the standard model at the same cadence (``source``: SprintSolution or
-    StoredOnOff, either formulation).  Smooth switches (``build_smooth_on_off``): switches of different muscles run into each other
-    on the way and a phase order cannot follow them (README, Known limitations).  Hatze's rate
+    StoredOnOff, either formulation).  Smooth switches (``build_smooth_on_off``): switches of
+    different muscles run into each other on the way and a phase order cannot follow them (README,
+    Known limitations).  Hatze's rate
     constant m is raised by ``rate_factor`` per step (calcium follows STIM ever faster; steps
     shrink to ``min_rate_factor`` after a failure and grow back) up to ``max_rate_factor``, then
     gamma = STIM is solved from there (or from the fastest m reached).  Every step uses the linear
@@ -818,6 +813,7 @@ def continue_to_no_activation(settings: SprintSettings, source, model=None, log=
     return final, out, steps
 
 
+# ---------------------------------------------------------------------- helpers
 def is_smooth(source):
     """Whether an on/off solution (SprintSolution or StoredOnOff) has smooth switches."""
     return getattr(source, "kind", None) == SMOOTH or getattr(source, "formulation", None) == "smooth"
