@@ -377,11 +377,11 @@ class IsokineticSprint:
             # no phases to put the mesh on: free STIM on the same uniform mesh, seeded by the smooth
             # on/off's STIM; not a strict bound (the smooth STIM varies within an interval, so it is
             # not a feasible point of this problem), hence kind "free_uniform_mesh"
-            sol, n = on_off.solution.phases[0], self.n
+            sol = on_off.solution.phases[0]
 
             def stim(t):
                 return np.clip(np.ravel(sol.sample(on_off.ocp.sprint_stim, grid=np.atleast_1d(t))[1]), 0.0, 1.0)
-            ocp = self.build_free(guess={"stim": lambda t: stim(t)[:n]})
+            ocp = self.build_free(guess={"stim": stim})
             capped = IpoptSolver(symbolic="SX", **dict(self._seeded_options, max_iter=min(300, self.settings.max_iter)))
             return self._solve("free_uniform_mesh", ocp, guess=on_off.solution, solver=capped)
         ocp = self.build_free_bound(on_off)
@@ -823,10 +823,14 @@ def on_off_angles_of(source, names):
     """{muscle: (onset, offset)} crank deg of an on/off SprintSolution or StoredOnOff."""
     if hasattr(source, "on_off_angles"):
         return source.on_off_angles()
-    P = source.period
+    return angles_of_events(source.solved_events(), source.period, names)
+
+
+def angles_of_events(events, period, names):
+    """{muscle: (onset, offset)} crank deg of on/off events (time [s], muscle index, +1 | -1)."""
     ang = {}
-    for t, i, sign in source.solved_events():
-        ang.setdefault(names[i], [None, None])[0 if sign > 0 else 1] = float(np.mod(t, P) / P * 360.0)
+    for t, i, sign in events:
+        ang.setdefault(names[i], [None, None])[0 if sign > 0 else 1] = float(np.mod(t, period) / period * 360.0)
     return {m: tuple(ang[m]) for m in names}
 
 
@@ -1088,18 +1092,7 @@ class SprintSolution:
                     for m, a, d in zip(self.problem.model.names, np.atleast_1d(on), np.atleast_1d(dur))}
         if self.kind != "on_off":
             raise ValueError("on/off angles exist only for on/off solutions.")
-        P = self.problem.period
-        times = self.event_times()
-        out = {}
-        for name in self.problem.model.names:
-            out[name] = tuple(float(np.mod(times[(name, s)], P) / P * 360.0) for s in (+1, -1))
-        return out
-
-    def event_times(self):
-        sol = self.solution
-        starts = [ps.start_time for ps in sol.phases]
-        names = self.problem.model.names
-        return {(names[i], s): starts[k] for k, (_, i, s) in enumerate(self.ocp.sprint_events)}
+        return angles_of_events(self.solved_events(), self.problem.period, self.problem.model.names)
 
     def phase_layout(self):
         """(durations [s], mesh intervals) of the on/off phases (smooth on/off: its one phase)."""
