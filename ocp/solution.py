@@ -50,6 +50,9 @@ class PhaseSolution:
         rel_c = (self.control_time - self.start_time) / self.duration * N
         at_end = isinstance(phase.scheme, Collocation) is False
         self._node_sets = {"state": self._sets(rel_s, True), "control": self._sets(rel_c, at_end)}
+        # collocation controls and algebraics: nodes in (k, k + 1], so a time on a mesh point
+        # belongs to the interval it ends
+        self._left_open = {"state": False, "control": not at_end}
 
     def _sets(self, rel, include_end):
         sets = []
@@ -81,7 +84,10 @@ class PhaseSolution:
         vals = self._values[name]
         t = np.atleast_1d(np.asarray(times, float))
         rel = (t - self.start_time) / self.duration * self._intervals
-        k = np.clip(np.floor(rel).astype(int), 0, self._intervals - 1)
+        # (the next interval's polynomial, extrapolated to a mesh point, missed the start-up's fibre
+        # velocities there by up to 1.0)
+        k = np.ceil(rel - 1e-9) - 1 if self._left_open[kind] else np.floor(rel)
+        k = np.clip(k.astype(int), 0, self._intervals - 1)
         out = np.zeros((vals.shape[0], len(t)))
         for kk in np.unique(k):
             sel = k == kk
@@ -248,6 +254,38 @@ class Solution:
 
     def interpolate(self, name, times, phase=0):
         return self.phase(phase).interpolate(name, times)
+
+    def at_times(self, name, times, tol=1e-12):
+        """A variable at times [s] anywhere in the solution's span, each from the phase whose nodes
+        own it: a time on a phase boundary (within ``tol`` s) takes the next phase's start for a
+        state and the ending phase's last node for a collocation control or algebraic (which
+        jumps there, e.g. a fibre velocity at a switch).  Shape (size, n) or (n,)."""
+        self._check_sealed()
+        t = np.atleast_1d(np.asarray(times, float))
+        owner = np.full(len(t), -1)
+        for i, ps in enumerate(self.phases):
+            if name not in ps._values:
+                continue
+            a, b = ps.start_time, ps.start_time + ps.duration
+            if ps._kinds[name] != "state" and ps._left_open["control"]:
+                mine = (t > a + tol) & (t <= b + tol)
+            else:
+                mine = (t >= a - tol) & (t < b - tol)
+            owner[(owner < 0) & mine] = i
+        # what is left: the solution's first and last instants (and any time outside its span)
+        named = [i for i, ps in enumerate(self.phases) if name in ps._values]
+        if not named:
+            raise KeyError(f"no phase has a variable '{name}'.")
+        owner[(owner < 0) & (t <= self.phases[named[0]].start_time + tol)] = named[0]
+        owner[owner < 0] = named[-1]
+        out = None
+        for i in np.unique(owner):
+            sel = owner == i
+            v = np.atleast_2d(self.phases[i].interpolate(name, t[sel]))
+            if out is None:
+                out = np.zeros((v.shape[0], len(t)))
+            out[:, sel] = v
+        return out[0] if out.shape[0] == 1 else out
 
     def to_dataframe(self, grid="control"):
         """All phases stacked into one DataFrame."""

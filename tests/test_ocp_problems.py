@@ -109,6 +109,48 @@ def test_guess_from_function_and_previous_solution():
     assert sol2.objective == pytest.approx(sol.objective, rel=1e-10)
 
 
+@pytest.mark.parametrize("scheme", ["radau3", "trapezoidal"])
+def test_a_solution_resampled_on_its_own_mesh_is_its_nlp_vector(scheme):
+    """Every variable, algebraics and controls on the collocation nodes included: a node on a mesh
+    point belongs to the interval it ends (Radau's tau = 1), not to the next one's polynomial."""
+    ocp = OptimalControlProblem("resample")
+    ph = ocp.add_phase(1.0, 6, scheme)
+    x = ph.state("x", initial=0.0, final=1.0)
+    u = ph.control("u")
+    z = ph.algebraic("z")
+    ph.dynamics({x: z})
+    ph.path_constraint(z - u - ca.sin(5 * ph.time))
+    ocp.minimize(ph.integral(u ** 2 + z ** 2))
+    sol = IpoptSolver().solve(ocp)
+    assert sol.success
+    tr = ocp._transcription
+    lbw, ubw = tr.bounds()
+    np.testing.assert_allclose(tr.initial_guess(sol), np.clip(sol.nlp_vector, lbw, ubw), atol=1e-9)
+
+
+def test_at_times_takes_a_boundary_from_the_phase_that_owns_it():
+    """An algebraic that jumps where two phases meet: at the boundary, at_times gives the ending
+    phase's last node (Radau has no algebraic node at a phase start); a state, the next phase's
+    start; inside a phase, that phase's own interpolation."""
+    ocp = OptimalControlProblem("jump")
+    phases = []
+    for k, level in enumerate((1.0, -1.0)):
+        ph = ocp.add_phase(0.5, 4, "radau3", name=f"p{k}")
+        x = ph.state("x", initial=0.0) if k == 0 else ph.state("x")
+        z = ph.algebraic("z")
+        ph.dynamics({x: z})
+        ph.path_constraint(z - level - ph.time)
+        phases.append(ph)
+    ocp.minimize(phases[-1].integral(z ** 2))  # z is fixed by the path constraints
+    sol = IpoptSolver().solve(ocp)
+    assert sol.success
+    assert sol.at_times("z", [0.5]) == pytest.approx([1.5], abs=1e-8)
+    assert sol.at_times("x", [0.5]) == pytest.approx(sol.phases[1].interpolate("x", [0.5]), abs=1e-12)
+    t = np.array([0.1, 0.3, 0.7, 0.95])
+    z = sol.at_times("z", t)
+    assert z == pytest.approx(np.where(t < 0.5, 1.0, -1.0) + t, abs=1e-8)
+
+
 def test_one_guess_value_fills_a_vector_variable():
     ocp = OptimalControlProblem("vector_guess")
     ph = ocp.add_phase(1.0, 5)
