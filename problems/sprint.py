@@ -113,6 +113,9 @@ class IsokineticSprint:
                 "warm_start_slack_bound_push": 1e-9, "warm_start_slack_bound_frac": 1e-9}
         self.warm_solver = IpoptSolver(symbolic="MX", warm_start=True,
                                        **dict(seeded, options={**seeded["options"], **warm}))
+        # a finer mesh seeded by an optimum starts 0.05 infeasible at its new nodes: a larger start
+        # barrier (120 rpm, mesh doubled: 397 iterations, where mu_init 1e-5 took 510 or more)
+        self.refine_solver = IpoptSolver(symbolic="MX", **dict(seeded, options={**seeded["options"], "mu_init": 1e-3}))
         self.seeded_free_solver = IpoptSolver(symbolic="SX", **seeded)
         self.warm_free_solver = IpoptSolver(symbolic="SX", warm_start=True,
                                             **dict(seeded, options={**seeded["options"], **warm}))
@@ -324,14 +327,7 @@ class IsokineticSprint:
         rpm: those start 0.37 infeasible and IPOPT crawled; simulated, 0.34 -> 1e-4 in 60 iterations)."""
         r, P = self.period / source.period, self.period
         ang = on_off_angles_of(source, self.model.names)
-        declared = None
-        if simulate:
-            src = source.solution
-
-            def foot_of(name, scale):
-                return lambda t: float(np.ravel(src.interpolate(name, [src.start_time + np.mod(t / r - src.start_time,
-                                                                                               source.period)]))[0]) / scale
-            declared = self.simulated_guess(ang, (foot_of("foot_angle", 1.0), foot_of("foot_velocity", r)))
+        declared = self.simulated_guess(ang, _foot_motion_of(source, r)) if simulate else None
         ocp = self.build_smooth_on_off(ang, rise_deg=rise_deg, guess=declared)
         guess = None if simulate else _CycleGuess(source.solution, ([0.0], [P]), P, time_scale=r)
         if is_smooth(source) and guess is not None:
@@ -340,6 +336,20 @@ class IsokineticSprint:
         if lam is not None and self.warm_free_solver.accepts(ocp, lam):
             return self._solve(SMOOTH, ocp, guess=guess, solver=self.warm_free_solver, multipliers=lam)
         return self._solve(SMOOTH, ocp, guess=guess, solver=self.seeded_free_solver)
+
+    def solve_on_off_from_smooth(self, smooth):
+        """On/off with phases (hard switches, exact) seeded by a smooth on/off optimum of this model
+        (``smooth``: SprintSolution or StoredOnOff, any cadence): its switch order at its crank
+        angles, and the muscles simulated under hard switches along its foot motion
+        (:meth:`simulated_guess`).  Model without activation dynamics at 120 rpm: 1490.3 W against
+        1488.9 W smooth, hard-switch re-simulation -0.01 % (smooth: -0.51 %), 581 iterations; from
+        the smooth optimum's own states (1.05 infeasible at a switch) IPOPT fell into restoration."""
+        r = self.period / smooth.period
+        events = [(t * r, i, sign) for t, i, sign in smooth.solved_events()]
+        declared = self.simulated_guess(on_off_angles_of(smooth, self.model.names), _foot_motion_of(smooth, r))
+        ocp = self.build_on_off(events, guess=declared)
+        ocp.lift_phase_times = False  # a rough start, as in solve_on_off
+        return self._solve("on_off", ocp, solver=self.seeded_solver)
 
     def _phase_durations_guess(self, events):
         """Phase durations [s] between the sorted events, each at least 1 % of the cycle (a phase
@@ -684,7 +694,8 @@ class IsokineticSprint:
             # no cold retry after a failed warm one: 105 rpm failed both ways (400 iterations each)
             sol = self._solve("on_off", ocp, guess=guess, solver=self.warm_solver, multipliers=lam)
         else:
-            sol = self._solve("on_off", ocp, guess=guess, solver=self.seeded_solver)
+            solver = self.seeded_solver if mesh_factor == 1 else self.refine_solver
+            sol = self._solve("on_off", ocp, guess=guess, solver=solver)
         return self._update_order(sol) if update_order else sol
 
     def _update_order(self, best):
@@ -723,21 +734,45 @@ class IsokineticSprint:
 
 
 def continue_on_off(settings: SprintSettings, source, step_rpm=5.0, model=None, log=None, min_step_rpm=None,
-                    update_order=True):
+                    update_order=True, smooth_fallback=False, smooth_step_rpm=None, hard_switches=False,
+                    conversion_settings=None):
     """On/off at ``settings.cadence_rpm`` by continuation in cadence from ``source`` (an on/off
     SprintSolution or StoredOnOff at another cadence) in steps of at most ``step_rpm``, halved
-    after a failed step down to ``min_step_rpm`` (default step / 8) and doubled again after a
-    converged one.  Returns (problem, solution,
+    after a failed step down to ``min_step_rpm`` (default step / 8; smooth switches: down to
+    ``smooth_step_rpm`` / 8) and doubled again after a converged one.  Returns (problem, solution,
     steps); when even the smallest step fails, that failed solution is returned (marked failed).
     ``update_order``: the order update of collapsed phases at the last step.  Measured in the
     committed sweep from 120 rpm: every 5 rpm step up to 155 converged; 155 -> 160, 120 -> 115 and
-    110 -> 105 failed in 400 iterations, and smaller steps (down to 1.25 rpm) converged."""
+    110 -> 105 failed in 400 iterations, and smaller steps (down to 1.25 rpm) converged.
+    ``smooth_fallback``: when even the smallest step of a phase (switch-order) walk fails, the
+    walk goes on with smooth switches from its last converged cadence (which need no switch order:
+    beyond 185 rpm the standard model's phases failed at every step down to 0.625 rpm), in steps
+    of at most ``smooth_step_rpm`` (default ``step_rpm``).  ``hard_switches``: a smooth source is
+    first turned into phases at its own cadence (:meth:`IsokineticSprint.solve_on_off_from_smooth`,
+    solved with ``conversion_settings``, default ``settings``: it took 581 iterations at 120 rpm)
+    and the walk goes on with phases (smooth walks of the model without activation dynamics
+    needed 1.25 rpm steps, a 400-iteration failure between most of them)."""
     if not step_rpm > 0:
         raise ValueError(f"step_rpm must be > 0, got {step_rpm}.")
     min_step = step_rpm / 8 if min_step_rpm is None else min_step_rpm
     c, target = source.cadence_rpm, settings.cadence_rpm
-    step = step_rpm
+    if smooth_step_rpm is not None and not smooth_step_rpm > 0:
+        raise ValueError(f"smooth_step_rpm must be > 0, got {smooth_step_rpm}.")
+    smooth_step = step_rpm if smooth_step_rpm is None else smooth_step_rpm
     steps, prob, sol = [], None, None
+    if hard_switches and is_smooth(source):
+        base = conversion_settings or settings
+        prob = IsokineticSprint(replace(base, cadence_rpm=float(c)), model)
+        sol = prob.solve_on_off_from_smooth(source)
+        steps.append(dict(sol.summary(), cadence_rpm=float(c), from_rpm=float(c)))
+        if log:
+            log(f"    on/off {c:g} rpm, phases from its smooth switches: {sol.status}")
+        if sol.success:
+            source = sol
+            if abs(c - target) < 1e-9:
+                return prob, sol, steps
+    cap = smooth_step if is_smooth(source) else step_rpm  # the largest step of this walk's formulation
+    step = cap
     while True:
         c_next = target if abs(target - c) <= step + 1e-9 else c + math.copysign(step, target - c)
         prob = IsokineticSprint(replace(settings, cadence_rpm=float(c_next)), model)
@@ -755,15 +790,25 @@ def continue_on_off(settings: SprintSettings, source, step_rpm=5.0, model=None, 
             source, c = sol, c_next
             if abs(c - target) < 1e-9:
                 return prob, sol, steps
-            step = min(2 * step, step_rpm)  # a hard stretch of cadence need not last
-        elif step / 2 >= min_step - 1e-9:
+            step = min(2 * step, cap)  # a hard stretch of cadence need not last
+        elif step / 2 >= (smooth_step / 8 if is_smooth(source) else min_step) - 1e-9:
             step /= 2
+        elif smooth_fallback and not is_smooth(source):
+            prob = IsokineticSprint(replace(settings, cadence_rpm=float(c)), model)
+            sol = prob.solve_smooth_on_off(source)
+            steps.append(dict(sol.summary(), cadence_rpm=float(c), from_rpm=float(c)))
+            if log:
+                log(f"    on/off {c:g} rpm, smooth switches from its phases: {sol.status}")
+            if not sol.success:
+                return prob, sol, steps
+            source, cap = sol, smooth_step
+            step = cap
         else:
             return prob, sol, steps
 
 
 def continue_to_no_activation(settings: SprintSettings, source, model=None, log=None, rate_factor=2.0,
-                              max_rate_factor=16.0, min_rate_factor=2.0 ** 0.5, on_step=None):
+                              max_rate_factor=16.0, min_rate_factor=2.0 ** 0.5, on_step=None, hard_switches=True):
     """On/off of the model without activation dynamics (gamma = c STIM) at ``settings.cadence_rpm``
     from an on/off optimum of the standard model at the same cadence (``source``: SprintSolution or
     StoredOnOff, either formulation).  Smooth switches (``build_smooth_on_off``): switches of
@@ -773,7 +818,9 @@ def continue_to_no_activation(settings: SprintSettings, source, model=None, log=
     shrink to ``min_rate_factor`` after a failure and grow back) up to ``max_rate_factor``, then
     gamma = STIM is solved from there (or from the fastest m reached).  Every step uses the linear
     force-velocity tails of the target model.  ``on_step(problem, solution)`` sees each converged
-    step.  Returns (problem, solution, steps)."""
+    step.  ``hard_switches``: then phases (exact on/off) seeded by that smooth optimum
+    (:meth:`IsokineticSprint.solve_on_off_from_smooth`), returned where they converge, else the
+    smooth optimum.  Returns (problem, solution, steps)."""
     if not rate_factor > 1 or not max_rate_factor > 1 or not 1 < min_rate_factor <= rate_factor:
         raise ValueError(f"rate factors must exceed 1 (rate_factor {rate_factor}, min_rate_factor "
                          f"{min_rate_factor} <= rate_factor, max_rate_factor {max_rate_factor}).")
@@ -806,11 +853,20 @@ def continue_to_no_activation(settings: SprintSettings, source, model=None, log=
         else:  # gamma = STIM from the fastest converged m
             break
     final = IsokineticSprint(replace(settings, activation_dynamics=False), model)
-    # from the last m's own states: at 120 rpm, m x 16 -> gamma = STIM converged that way (960
-    # iterations) and the simulated guess failed from m x 32 (restoration)
+    # from the last m's own states: at 120 rpm, m x 16 -> gamma = STIM converged that way (1288
+    # iterations), the simulated guess failed from m x 32 (restoration).  Fragile: with the guess's
+    # phase boundaries sampled exactly (at_times) the same step ended in restoration (431
+    # iterations), and phases straight from m x 16 ran out of 2000 iterations
     out = final.solve_smooth_on_off(sol)
     record(final, out, "gamma = c STIM")
-    return final, out, steps
+    if not (out.success and hard_switches):
+        return final, out, steps
+    exact = final.solve_on_off_from_smooth(out)
+    steps.append(dict(exact.summary(), cadence_rpm=float(settings.cadence_rpm), from_rpm=float(settings.cadence_rpm),
+                      hard_switches="phases seeded by the smooth optimum"))
+    if log:
+        log(f"    on/off {settings.cadence_rpm:g} rpm, phases from the smooth optimum: {exact.status}")
+    return final, (exact if exact.success else out), steps
 
 
 # ---------------------------------------------------------------------- helpers
@@ -832,6 +888,17 @@ def angles_of_events(events, period, names):
     for t, i, sign in events:
         ang.setdefault(names[i], [None, None])[0 if sign > 0 else 1] = float(np.mod(t, period) / period * 360.0)
     return {m: tuple(ang[m]) for m in names}
+
+
+def _foot_motion_of(source, r=1.0):
+    """(foot angle [rad], foot velocity [rad/s]) as functions of time of an on/off solution's cycle
+    (SprintSolution or StoredOnOff), stretched in time by ``r`` (new period / its period)."""
+    src = source.solution
+
+    def of(name, scale):
+        return lambda t: float(np.ravel(src.interpolate(name, [src.start_time + np.mod(t / r - src.start_time,
+                                                                                       source.period)]))[0]) / scale
+    return of("foot_angle", 1.0), of("foot_velocity", r)
 
 
 def smooth_on(theta, onset, duration, rise):
@@ -930,18 +997,13 @@ class _PhaseWindow:
 
     def interpolate(self, name, times):
         t = np.asarray(times, float) / self._r
-        # wrap into the solved cycle; each time goes to the phase that contains it
+        # wrap into the solved cycle (t0, t0 + P]: the cycle's first instant is its last node (the
+        # states there are the start's, by periodicity; an algebraic has no node at the start)
         t0 = self._sol.start_time
-        tt = t0 + np.mod(t - t0, self._P)
-        out = None
-        for ps in self._sol.phases:
-            sel = (tt >= ps.start_time - 1e-12) & (tt <= ps.start_time + ps.duration + 1e-12)
-            if not np.any(sel):
-                continue
-            v = np.atleast_2d(ps.interpolate(name, tt[sel]))
-            if out is None:
-                out = np.zeros((v.shape[0], len(tt)))
-            out[:, sel] = v
+        tt = t0 + self._P - np.mod(t0 + self._P - t, self._P)
+        # a time on a phase boundary from the phase that owns it (an algebraic's last node: the
+        # next phase's polynomial extrapolated there broke the equilibrium by 0.03 after a switch)
+        out = np.atleast_2d(self._sol.at_times(name, tt))
         if name in RATE_VARIABLES:
             out = out / self._r
         return out[0] if out.shape[0] == 1 else out
@@ -1016,6 +1078,9 @@ class _SampledCycle:
 
     def parameter(self, name):
         return self.parameters[name]
+
+    def at_times(self, name, times):
+        return self.interpolate(name, times)
 
     def interpolate(self, name, times):
         arr = np.atleast_2d(np.asarray(self.values[name], float))

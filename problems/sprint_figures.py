@@ -42,7 +42,8 @@ def make_figures(results, table, summary, settings, out: Path):
         ax.plot(t.cadence_rpm, t.on_off_power_W, "o-", label=f"on/off, {LABELS[m]}")
         ax.plot(t.cadence_rpm, t.free_power_W, ":", color=ax.lines[-1].get_color(), label=f"free STIM, {LABELS[m]}")
         opt = summary["models"][m]
-        if opt.get("optimal_cadence_rpm"):
+        # a star only for an optimum inside the solved cadences (at an edge it may lie beyond them)
+        if opt.get("optimal_cadence_rpm") and not opt.get("optimum_at_sweep_edge"):
             ax.plot(opt["optimal_cadence_rpm"], opt["max_power_W"], "k*", ms=12)
     _save(fig, ax, out / "power_cadence.png", "cadence [rpm]", "mean crank power, two legs [W]")
     # vasti on/off vs cadence
@@ -89,6 +90,8 @@ def make_figures(results, table, summary, settings, out: Path):
                     label="Hatze activation, rate constant m (standard m = 11.25 1/s)")
         for r in rate:
             if r["hatze_m_per_s"] is None:
-                ax.axhline(r["on_off_power_W"], color="k", ls="--", label="without activation dynamics (gamma = c STIM)")
+                hard = r.get("switches", "smooth") != "smooth"
+                ax.axhline(r["on_off_power_W"], color="k", ls="-" if hard else "--",
+                           label=f"without activation dynamics (gamma = c STIM), {'hard' if hard else 'smooth'} switches")
         _save(fig, ax, out / "power_vs_hatze_rate_120rpm.png", "Hatze rate constant m [1/s]",
               "mean crank power at 120 rpm, two legs [W]")

@@ -18,8 +18,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .sprint import IsokineticSprint, SprintSettings, StoredOnOff, continue_on_off, continue_to_no_activation
-from .sweep import load_point, run_sweep
+from .sprint import (IsokineticSprint, SprintSettings, StoredOnOff, continue_on_off, continue_to_no_activation,
+                     is_smooth)
+from .sweep import load_point, run_sweep, write_point
 
 MODELS = {"standard": True, "no_activation_dynamics": False}  # name -> activation dynamics on?
 
@@ -68,6 +69,31 @@ class SprintStudySettings:
     # cadence by raising Hatze's rate constant m in steps of this factor (smooth on/off, see
     # problems.sprint.continue_to_no_activation)
     hatze_rate_step: float = 2.0
+    # cadence steps [rpm] of walks with smooth switches: for the model without activation dynamics
+    # (gamma = c STIM) at 120 -> 130 rpm, 5 rpm steps failed in 400 iterations and 1.25-2.5 rpm
+    # steps converged, so these walks never step further
+    smooth_cadence_step_rpm: float = 2.5
+    # a walk from a smooth point first turns it into phases at its own cadence (full iteration
+    # budget) and walks with phases (continue_on_off's hard_switches)
+    hard_switches: bool = True
+    # IPOPT iterations of the free-STIM bound of each point: at 60-90 rpm it ran out of 2000
+    # (300-940 s, most of those points' time) where the continued on/off took 1-6 s; the bounds
+    # that converged took ~70-140 s
+    bound_max_iter: int = 600
+    # where a point of the model without activation dynamics starts: "neighbour" (continuation in
+    # cadence from a solved point of its model, else the homotopy) or "standard" (always the
+    # Hatze-rate homotopy from the standard model's point at the nearest cadence, ideally its own:
+    # from the 120 rpm phase optimum of this model, 1.25-5 rpm steps ran out of 400 iterations)
+    no_activation_from: str = "standard"
+    # free STIM on the uniform mesh after a smooth on/off point (kind "free_uniform_mesh", capped
+    # at 300 iterations): not a bound of smooth on/off, and at 120 rpm it did not converge (~3 min);
+    # off in sweeps, the phases' bound is solved for every standard point
+    free_stim_after_smooth: bool = False
+    # a phase walk whose step has shrunk below this [rpm] without converging goes on with smooth
+    # switches from its last converged cadence (continue_on_off's smooth_fallback); None: no
+    # fallback, halve down to step / 8.  Off: tried at 1.25, the smooth solve from the phases ran
+    # out of 400 iterations both times (standard model at 185 rpm, no activation dynamics at 120)
+    smooth_fallback_below_rpm: float | None = None
 
     def __post_init__(self):
         unknown = [m for m in self.models if m not in MODELS]
@@ -75,19 +101,29 @@ class SprintStudySettings:
             raise ValueError(f"unknown model(s) {unknown}: use {sorted(MODELS)}.")
         if not self.cadences_rpm:
             raise ValueError("no cadence given.")
-        if not self.cadence_step_rpm > 0:
-            raise ValueError(f"cadence_step_rpm must be > 0, got {self.cadence_step_rpm}.")
+        if self.smooth_fallback_below_rpm is not None and not self.smooth_fallback_below_rpm > 0:
+            raise ValueError(f"smooth_fallback_below_rpm must be > 0 or None, got {self.smooth_fallback_below_rpm}.")
+        if self.no_activation_from not in ("neighbour", "standard"):
+            raise ValueError(f"no_activation_from must be 'neighbour' or 'standard', got {self.no_activation_from!r}.")
+        if not (isinstance(self.bound_max_iter, int) and self.bound_max_iter >= 1):
+            raise ValueError(f"bound_max_iter must be a whole number >= 1, got {self.bound_max_iter}.")
+        for name in ("cadence_step_rpm", "smooth_cadence_step_rpm"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}.")
 
 
 def point_key(model, cadence):
     return f"{model}_{cadence:g}rpm"
 
 
-def distance(a, b):
+def distance(a, b, no_activation_from="neighbour"):
     """How good a seed point b is for a: nearest cadence of the same model; the standard model
     seeds the model without activation dynamics (through the Hatze-rate homotopy) only if no
-    point of that model is solved."""
-    return abs(a["cadence_rpm"] - b["cadence_rpm"]) + (0.0 if a["model"] == b["model"] else 1e4)
+    point of that model is solved, or always with ``no_activation_from="standard"``."""
+    d = abs(a["cadence_rpm"] - b["cadence_rpm"])
+    if no_activation_from == "standard" and a["model"] == "no_activation_dynamics":
+        return d + (0.0 if b["model"] == "standard" else 1e4)
+    return d + (0.0 if a["model"] == b["model"] else 1e4)
 
 
 def _log(message):  # from a worker process: progress of the continuation steps
@@ -100,7 +136,11 @@ def _on_off_from_seed(args, settings, seed, study):
     full_budget = settings  # the Hatze-rate steps: 233-379 iterations each at 120 and 150 rpm
     settings = replace(settings, max_iter=study.continuation_max_iter)
     if seed["model"] == args["model"]:
-        return continue_on_off(settings, stored, study.cadence_step_rpm, log=_log, update_order=study.order_update)
+        fallback = study.smooth_fallback_below_rpm
+        return continue_on_off(settings, stored, study.cadence_step_rpm, log=_log, update_order=study.order_update,
+                               min_step_rpm=fallback, smooth_fallback=fallback is not None,
+                               smooth_step_rpm=study.smooth_cadence_step_rpm, hard_switches=study.hard_switches,
+                               conversion_settings=full_budget)
     if seed["model"] != "standard" or args["model"] != "no_activation_dynamics":
         return None
     # standard -> no activation dynamics: cadence first (standard model), then the Hatze-rate homotopy
@@ -147,11 +187,15 @@ def solve_point(args, seed=None, study: "SprintStudySettings | None" = None):
             out.update(success=False, status=f"on/off: {on_off.status}", time_s=time.perf_counter() - t0)
             return out
     out.update({"on_off_status": on_off.status, "order_updates": on_off.order_history})
-    # the bound with the full iteration budget (continuation steps have fewer): at 90 rpm it needed
-    # more than 400; if it still fails the on/off optimum stands, without a bound
-    bound = IsokineticSprint(settings, prob.model).solve_free_bound(on_off)
-    out.update({"free_bound_status": bound.status, "free_bound_solve_s": bound.solve_time})
-    out["free_power_W"] = bound.mean_power_legs if bound.success else None
+    # the bound with its own budget (continuation steps have fewer); if it fails the on/off optimum
+    # stands, without a bound
+    bound = None
+    if study.free_stim_after_smooth or not is_smooth(on_off):
+        bound = IsokineticSprint(replace(settings, max_iter=study.bound_max_iter), prob.model).solve_free_bound(on_off)
+        out.update({"free_bound_status": bound.status, "free_bound_solve_s": bound.solve_time})
+    else:
+        out["free_bound_status"] = "not solved (SprintStudySettings.free_stim_after_smooth)"
+    out["free_power_W"] = bound.mean_power_legs if bound is not None and bound.success else None
     tr = on_off.trajectory(361)
     s = (tr.time_s.to_numpy() - tr.time_s.iloc[0]) / prob.period
     resim = on_off.resimulate()
@@ -170,7 +214,8 @@ def solve_point(args, seed=None, study: "SprintStudySettings | None" = None):
         "muscles": list(prob.model.names),
     })
     out["time_s"] = time.perf_counter() - t0
-    free = f"free {out['free_power_W']:.0f} W" if bound.success else f"free-STIM bound: {bound.status}"
+    free = (f"free {out['free_power_W']:.0f} W" if out["free_power_W"] is not None
+            else f"free STIM: {out['free_bound_status']}")
     out["progress"] = f"on/off {out['on_off_power_W']:.0f} W ({free}), {out['time_s']:.0f} s"
     return out
 
@@ -188,9 +233,12 @@ def run_study(settings: SprintStudySettings, out="results/van_soest", executor=N
     log(f"sprint study: {len(points)} point(s) ({', '.join(settings.models)}; "
         f"{', '.join(f'{c:g}' for c in settings.cadences_rpm)} rpm), {settings.workers} worker(s)")
     t0 = time.perf_counter()
+    if solve_missing and settings.hard_switches:
+        harden_smooth_points(points, out / "points", settings, log)
     if solve_missing:
         results = run_sweep(points, partial(solve_point, study=settings), out / "points", executor=executor,
-                            workers=settings.workers, distance=distance, log=log, retry_failed=retry_failed)
+                            workers=settings.workers, distance=partial(distance, no_activation_from=settings.no_activation_from),
+                            log=log, retry_failed=retry_failed)
     else:
         results = {k: load_point(out / "points", k) for k, _ in points}
     summary = write_outputs(results, settings, out, time.perf_counter() - t0)
@@ -201,6 +249,28 @@ def run_study(settings: SprintStudySettings, out="results/van_soest", executor=N
                                        + (" (at the edge of the solved cadences)" if v["optimum_at_sweep_edge"] else "")
                                        for m, v in summary["models"].items() if v.get("optimal_cadence_rpm")))
     return summary
+
+
+def harden_smooth_points(points, folder, study: SprintStudySettings, log=print):
+    """Stored points solved with smooth switches solved again with phases (hard switches, exact),
+    each seeded by itself (``continue_on_off``'s conversion at its own cadence).  The smooth result
+    stays in the point as ``smooth_switches`` and its continuation steps (the Hatze-rate homotopy)
+    before the new one; a failed conversion leaves the point as it was."""
+    for key, args in points:
+        old = load_point(folder, key)
+        if not (old and old.get("success") and (old.get("on_off_seed") or {}).get("formulation") == "smooth"):
+            continue
+        log(f"  {key}: smooth switches -> phases (hard switches)")
+        new = solve_point(args, seed=dict(old, key=key), study=study)
+        if not new.get("success") or new["on_off_seed"].get("formulation", "phases") != "phases":
+            log(f"  {key}: kept smooth ({new.get('status')})")
+            continue
+        new["continuation"] = old.get("continuation", []) + new.get("continuation", [])
+        new["smooth_switches"] = {k: old.get(k) for k in ("on_off_power_W", "resimulated_on_off_power_W", "on_off_deg",
+                                                          "energy_balance", "time_s")}
+        new["key"] = key
+        write_point(folder, key, new)
+        log(f"  {key}: {new.get('progress')}")
 
 
 def ce_velocity_of_max_power(muscles, index):
@@ -225,10 +295,15 @@ def hatze_rate_table(point):
     rows = []
     for st in point.get("continuation", []):
         label = str(st.get("hatze_m", ""))
-        if not label or not st.get("success"):
+        c = point.get("cadence_rpm")
+        # phases at the end (hard switches at the point's own cadence, seeded by the smooth optimum)
+        exact = (st.get("formulation") == "on_off" and not label and c is not None
+                 and st.get("cadence_rpm") == st.get("from_rpm") == c)
+        if not (label or exact) or not st.get("success"):
             continue
-        m = None if label.startswith("gamma") else float(label.split()[0])  # None: gamma = c STIM
+        m = None if exact or label.startswith("gamma") else float(label.split()[0])  # None: gamma = c STIM
         rows.append({"hatze_m_per_s": m, "calcium_time_constant_ms": 0.0 if m is None else 1e3 / m,
+                     "switches": "hard (phases)" if exact else "smooth",
                      "on_off_power_W": st["mean_power_W"],
                      "iterations": st.get("iterations"), "solve_time_s": st.get("build_and_solve_time_s")})
     return pd.DataFrame(rows) if rows else None
@@ -241,7 +316,11 @@ def write_outputs(results, settings, out: Path, wall_time):
         if r is None:
             continue
         rows.append({"model": r.get("model"), "cadence_rpm": r.get("cadence_rpm"), "success": bool(r.get("success")),
-                     "status": r.get("status"), "on_off_power_W": r.get("on_off_power_W"),
+                     "status": r.get("status"),
+                     # phases (hard switches) or smooth switches (build_smooth_on_off)
+                     "formulation": ((r.get("on_off_seed") or {}).get("formulation", "phases") if r.get("success")
+                                     else None),
+                     "on_off_power_W": r.get("on_off_power_W"),
                      "free_power_W": r.get("free_power_W"), "resimulated_on_off_power_W": r.get("resimulated_on_off_power_W"),
                      "vasti_on_deg": (r.get("on_off_deg") or {}).get("VAS", [None, None])[0],
                      "vasti_off_deg": (r.get("on_off_deg") or {}).get("VAS", [None, None])[1],

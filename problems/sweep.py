@@ -37,7 +37,9 @@ def load_point(folder, key):
         return None
 
 
-def _write_atomic(path: Path, data):
+def write_point(folder, key, data):
+    """Write one point's result at once (an interrupted write leaves the old file)."""
+    path = point_file(folder, key)
     tmp = path.with_suffix(".tmp")
     tmp.write_text(json.dumps(data, indent=1))
     os.replace(tmp, path)
@@ -102,7 +104,7 @@ def run_sweep(points, solve_point, folder, executor=None, workers=2, distance=No
                 k = running.pop(fut)
                 r = fut.result()
                 r["key"] = k
-                _write_atomic(point_file(folder, k), r)
+                write_point(folder, k, r)
                 done_count += 1
                 if r.get("success"):
                     results[k] = r

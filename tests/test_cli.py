@@ -61,6 +61,7 @@ def test_sprint_stored_only_writes_outputs_from_the_stored_points_and_solves_not
     assert list(table.cadence_rpm) == [120.0]
     stored = json.loads(src.read_text())
     assert table.on_off_power_W.iloc[0] == pytest.approx(stored["on_off_power_W"], rel=1e-5)
+    assert list(table.formulation) == ["phases"]
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["not_solved"] == ["standard_130rpm"] and summary["failed_points"] == []
     assert not (tmp_path / "points" / "standard_130rpm.json").exists()

@@ -141,6 +141,45 @@ def test_continuation_step_must_be_positive(solved):
 
 
 
+def test_a_phase_walk_that_fails_goes_on_with_smooth_switches(monkeypatch):
+    """Phase steps that fail down to the smallest step hand over to smooth switches at the last
+    converged cadence, and the walk reaches its target with them (solves replaced by stand-ins
+    that converge below 185 rpm with phases and everywhere with smooth switches)."""
+    from types import SimpleNamespace
+
+    from problems import sprint
+
+    class Stand:
+        def __init__(self, kind, cadence, success):
+            self.kind, self.cadence_rpm, self.success = kind, cadence, success
+            self.status = "Solve_Succeeded" if success else "Maximum_Iterations_Exceeded"
+            self.solution = SimpleNamespace(phases=[SimpleNamespace(duration=0.1)])
+
+        def summary(self):
+            return {"formulation": self.kind, "success": self.success}
+
+    def phases(prob, source, update_order=True):
+        return Stand("on_off", prob.settings.cadence_rpm, prob.settings.cadence_rpm <= 185.0)
+
+    def smooth(prob, source, rise_deg=None, simulate=False):
+        return Stand(sprint.SMOOTH, prob.settings.cadence_rpm, True)
+
+    monkeypatch.setattr(sprint.IsokineticSprint, "solve_on_off_continued", phases)
+    monkeypatch.setattr(sprint.IsokineticSprint, "solve_smooth_on_off", smooth)
+    source = Stand("on_off", 180.0, True)
+    settings = SprintSettings(cadence_rpm=190.0)
+    prob, sol, steps = sprint.continue_on_off(settings, source, step_rpm=5.0, min_step_rpm=1.25,
+                                              smooth_fallback=True, smooth_step_rpm=2.5)
+    assert sol.success and sol.kind == sprint.SMOOTH and prob.settings.cadence_rpm == 190.0
+    walk = [(s["cadence_rpm"], s["formulation"], s["success"]) for s in steps]
+    assert walk == [(185.0, "on_off", True), (190.0, "on_off", False), (187.5, "on_off", False),
+                    (186.25, "on_off", False), (185.0, sprint.SMOOTH, True), (187.5, sprint.SMOOTH, True),
+                    (190.0, sprint.SMOOTH, True)]
+    # without the fallback the walk ends failed at the smallest step
+    prob, sol, steps = sprint.continue_on_off(settings, source, step_rpm=5.0, min_step_rpm=1.25)
+    assert not sol.success and steps[-1]["cadence_rpm"] == 186.25
+
+
 def test_stored_seed_carries_the_multipliers(solved):
     """A neighbour in another process starts from the optimum's multipliers too (warm start)."""
     import json
@@ -240,16 +279,16 @@ def test_simulated_guess_satisfies_the_muscle_equilibrium_of_the_model_without_a
 
 @pytest.mark.slow
 def test_hatze_rate_homotopy_reaches_the_model_without_activation_dynamics(solved):
-    """Standard on/off -> gamma = c STIM at 120 rpm (~15 min): every step converges, power rises
-    with Hatze's rate m (a faster active state), and the end re-simulates with hard switches
-    within 0.5 %."""
+    """Standard on/off -> gamma = c STIM at 120 rpm (~20 min): every step converges, power rises
+    with Hatze's rate m (a faster active state), and the end (phases seeded by the smooth
+    optimum) re-simulates with hard switches within 0.5 %."""
     from problems.sprint import continue_to_no_activation
 
     prob, res = solved
     new, sol, steps = continue_to_no_activation(SprintSettings(cadence_rpm=120.0, activation_dynamics=False),
                                                 res["on_off"])
     assert sol.success, steps
-    assert not new.settings.activation_dynamics
+    assert not new.settings.activation_dynamics and sol.kind == "on_off"  # hard switches at the end
     powers = [st["mean_power_W"] for st in steps if st["success"]]
     assert powers[-1] > powers[0] and powers[1] > powers[0]
     assert sol.resimulate() == pytest.approx(sol.mean_power, rel=5e-3)
@@ -263,9 +302,12 @@ def test_hatze_rate_table_reads_the_homotopy_steps_of_a_point():
     steps = [{"hatze_m": "11.25 1/s", "success": True, "mean_power_W": 1296.0},
              {"hatze_m": "45 1/s", "success": False},
              {"hatze_m": "22.5 1/s", "success": True, "mean_power_W": 1442.0},
-             {"hatze_m": "gamma = c STIM", "success": True, "mean_power_W": 1500.0}]
-    t = hatze_rate_table({"success": True, "continuation": steps})
-    assert list(t.on_off_power_W) == [1296.0, 1442.0, 1500.0]
+             {"hatze_m": "gamma = c STIM", "success": True, "mean_power_W": 1500.0},
+             {"formulation": "on_off", "cadence_rpm": 125.0, "from_rpm": 120.0, "success": True, "mean_power_W": 1.0},
+             {"formulation": "on_off", "cadence_rpm": 120.0, "from_rpm": 120.0, "success": True, "mean_power_W": 1501.0}]
+    t = hatze_rate_table({"success": True, "cadence_rpm": 120.0, "continuation": steps})
+    assert list(t.on_off_power_W) == [1296.0, 1442.0, 1500.0, 1501.0]
+    assert list(t.switches) == ["smooth"] * 3 + ["hard (phases)"]
     assert t.calcium_time_constant_ms.iloc[0] == pytest.approx(1e3 / 11.25)
     assert np.isnan(t.hatze_m_per_s.iloc[-1]) and t.calcium_time_constant_ms.iloc[-1] == 0.0
     assert hatze_rate_table({"success": False, "continuation": steps}) is None

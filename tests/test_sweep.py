@@ -141,3 +141,51 @@ def test_sprint_outputs_from_a_stored_point(tmp_path):
               "vasti_ce_velocity.png", "pedal_forces_120rpm.png", "summary.json"):
         assert (tmp_path / f).stat().st_size > 0, f
     assert summary["vasti_ce_velocity_of_max_power_lopt_s"] < 0
+
+
+def test_stored_smooth_points_are_solved_again_with_hard_switches(tmp_path, monkeypatch):
+    """A stored smooth point is re-solved seeded by itself; the phases result replaces it and keeps
+    the smooth numbers and the earlier steps.  A conversion that fails, or that comes back smooth,
+    leaves the point as it was; phase points are not touched."""
+    from problems import sprint_study
+    from problems.sweep import load_point, write_point
+
+    def smooth_point(power):
+        return {"success": True, "status": "Solve_Succeeded", "on_off_power_W": power,
+                "on_off_seed": {"formulation": "smooth"}, "continuation": [{"hatze_m": "11.25 1/s"}]}
+
+    write_point(tmp_path, "a", smooth_point(1488.9))
+    write_point(tmp_path, "b", smooth_point(1500.0))
+    write_point(tmp_path, "c", {"success": True, "on_off_power_W": 1297.5, "on_off_seed": {}})
+    seeds = []
+
+    def solve(args, seed=None, study=None):
+        seeds.append(seed["key"])
+        if args["ok"]:
+            return {"success": True, "status": "Solve_Succeeded", "on_off_power_W": 1490.3, "on_off_seed": {},
+                    "continuation": [{"cadence_rpm": 120.0}], "progress": ""}
+        return {"success": False, "status": "Maximum_Iterations_Exceeded"}
+
+    monkeypatch.setattr(sprint_study, "solve_point", solve)
+    points = [("a", {"ok": True}), ("b", {"ok": False}), ("c", {"ok": True})]
+    sprint_study.harden_smooth_points(points, tmp_path, sprint_study.SprintStudySettings(), log=lambda *a: None)
+    assert seeds == ["a", "b"]
+    a = load_point(tmp_path, "a")
+    assert a["on_off_power_W"] == 1490.3 and a["smooth_switches"]["on_off_power_W"] == 1488.9
+    assert a["continuation"] == [{"hatze_m": "11.25 1/s"}, {"cadence_rpm": 120.0}]
+    assert load_point(tmp_path, "b") == smooth_point(1500.0)
+    assert load_point(tmp_path, "c")["on_off_power_W"] == 1297.5
+
+
+def test_no_activation_points_can_always_start_from_the_standard_model():
+    """With no_activation_from="standard" a point of the model without activation dynamics takes
+    the standard point at its own cadence over its own model's neighbour; "neighbour" the reverse."""
+    from problems.sprint_study import SprintStudySettings, distance
+
+    a = {"model": "no_activation_dynamics", "cadence_rpm": 130.0}
+    same_cadence_standard = {"model": "standard", "cadence_rpm": 130.0}
+    neighbour = {"model": "no_activation_dynamics", "cadence_rpm": 120.0}
+    assert distance(a, same_cadence_standard, "standard") < distance(a, neighbour, "standard")
+    assert distance(a, neighbour, "neighbour") < distance(a, same_cadence_standard, "neighbour")
+    with pytest.raises(ValueError, match="no_activation_from"):
+        SprintStudySettings(no_activation_from="own")
