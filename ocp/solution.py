@@ -50,9 +50,6 @@ class PhaseSolution:
         rel_c = (self.control_time - self.start_time) / self.duration * N
         at_end = isinstance(phase.scheme, Collocation) is False
         self._node_sets = {"state": self._sets(rel_s, True), "control": self._sets(rel_c, at_end)}
-        # collocation controls and algebraics: nodes in (k, k + 1], so a time on a mesh point
-        # belongs to the interval it ends
-        self._left_open = {"state": False, "control": not at_end}
 
     def _sets(self, rel, include_end):
         sets = []
@@ -84,10 +81,10 @@ class PhaseSolution:
         vals = self._values[name]
         t = np.atleast_1d(np.asarray(times, float))
         rel = (t - self.start_time) / self.duration * self._intervals
-        # (the next interval's polynomial, extrapolated to a mesh point, missed the start-up's fibre
-        # velocities there by up to 1.0)
-        k = np.ceil(rel - 1e-9) - 1 if self._left_open[kind] else np.floor(rel)
-        k = np.clip(k.astype(int), 0, self._intervals - 1)
+        # a mesh point goes to the interval it starts (for a collocation control or algebraic that is
+        # the next polynomial extrapolated to its tau = 0; taking the ending interval's node instead,
+        # exact, sent the sprint's cold on/off and mesh-doubling solves on other, longer IPOPT paths)
+        k = np.clip(np.floor(rel).astype(int), 0, self._intervals - 1)
         out = np.zeros((vals.shape[0], len(t)))
         for kk in np.unique(k):
             sel = k == kk
@@ -267,7 +264,7 @@ class Solution:
             if name not in ps._values:
                 continue
             a, b = ps.start_time, ps.start_time + ps.duration
-            if ps._kinds[name] != "state" and ps._left_open["control"]:
+            if ps._kinds[name] != "state" and isinstance(ps.phase.scheme, Collocation):
                 mine = (t > a + tol) & (t <= b + tol)
             else:
                 mine = (t >= a - tol) & (t < b - tol)

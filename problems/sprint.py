@@ -113,9 +113,6 @@ class IsokineticSprint:
                 "warm_start_slack_bound_push": 1e-9, "warm_start_slack_bound_frac": 1e-9}
         self.warm_solver = IpoptSolver(symbolic="MX", warm_start=True,
                                        **dict(seeded, options={**seeded["options"], **warm}))
-        # a finer mesh seeded by an optimum starts 0.05 infeasible at its new nodes: a larger start
-        # barrier (120 rpm, mesh doubled: 397 iterations, where mu_init 1e-5 took 510 or more)
-        self.refine_solver = IpoptSolver(symbolic="MX", **dict(seeded, options={**seeded["options"], "mu_init": 1e-3}))
         self.seeded_free_solver = IpoptSolver(symbolic="SX", **seeded)
         self.warm_free_solver = IpoptSolver(symbolic="SX", warm_start=True,
                                             **dict(seeded, options={**seeded["options"], **warm}))
@@ -694,8 +691,7 @@ class IsokineticSprint:
             # no cold retry after a failed warm one: 105 rpm failed both ways (400 iterations each)
             sol = self._solve("on_off", ocp, guess=guess, solver=self.warm_solver, multipliers=lam)
         else:
-            solver = self.seeded_solver if mesh_factor == 1 else self.refine_solver
-            sol = self._solve("on_off", ocp, guess=guess, solver=solver)
+            sol = self._solve("on_off", ocp, guess=guess, solver=self.seeded_solver)
         return self._update_order(sol) if update_order else sol
 
     def _update_order(self, best):
@@ -893,11 +889,11 @@ def angles_of_events(events, period, names):
 def _foot_motion_of(source, r=1.0):
     """(foot angle [rad], foot velocity [rad/s]) as functions of time of an on/off solution's cycle
     (SprintSolution or StoredOnOff), stretched in time by ``r`` (new period / its period)."""
-    src = source.solution
+    src = source.solution  # one phase (smooth, stored) or several (phases): at_times spans them
 
     def of(name, scale):
-        return lambda t: float(np.ravel(src.interpolate(name, [src.start_time + np.mod(t / r - src.start_time,
-                                                                                       source.period)]))[0]) / scale
+        return lambda t: float(np.ravel(src.at_times(name, [src.start_time + np.mod(t / r - src.start_time,
+                                                                                    source.period)]))[0]) / scale
     return of("foot_angle", 1.0), of("foot_velocity", r)
 
 
@@ -997,13 +993,21 @@ class _PhaseWindow:
 
     def interpolate(self, name, times):
         t = np.asarray(times, float) / self._r
-        # wrap into the solved cycle (t0, t0 + P]: the cycle's first instant is its last node (the
-        # states there are the start's, by periodicity; an algebraic has no node at the start)
+        # wrap into the solved cycle; each time goes to the phase that contains it, the later one on a
+        # boundary.  (An algebraic's last node then takes the next phase's polynomial across the
+        # switch, 0.03 off the equilibrium; Solution.at_times, exact there, sent the cold on/off
+        # solve at 120 rpm to 1295.9 W instead of 1297.5 and the mesh doubling past 2000 iterations)
         t0 = self._sol.start_time
-        tt = t0 + self._P - np.mod(t0 + self._P - t, self._P)
-        # a time on a phase boundary from the phase that owns it (an algebraic's last node: the
-        # next phase's polynomial extrapolated there broke the equilibrium by 0.03 after a switch)
-        out = np.atleast_2d(self._sol.at_times(name, tt))
+        tt = t0 + np.mod(t - t0, self._P)
+        out = None
+        for ps in self._sol.phases:
+            sel = (tt >= ps.start_time - 1e-12) & (tt <= ps.start_time + ps.duration + 1e-12)
+            if not np.any(sel):
+                continue
+            v = np.atleast_2d(ps.interpolate(name, tt[sel]))
+            if out is None:
+                out = np.zeros((v.shape[0], len(tt)))
+            out[:, sel] = v
         if name in RATE_VARIABLES:
             out = out / self._r
         return out[0] if out.shape[0] == 1 else out

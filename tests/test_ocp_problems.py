@@ -109,25 +109,6 @@ def test_guess_from_function_and_previous_solution():
     assert sol2.objective == pytest.approx(sol.objective, rel=1e-10)
 
 
-@pytest.mark.parametrize("scheme", ["radau3", "trapezoidal"])
-def test_a_solution_resampled_on_its_own_mesh_is_its_nlp_vector(scheme):
-    """Every variable, algebraics and controls on the collocation nodes included: a node on a mesh
-    point belongs to the interval it ends (Radau's tau = 1), not to the next one's polynomial."""
-    ocp = OptimalControlProblem("resample")
-    ph = ocp.add_phase(1.0, 6, scheme)
-    x = ph.state("x", initial=0.0, final=1.0)
-    u = ph.control("u")
-    z = ph.algebraic("z")
-    ph.dynamics({x: z})
-    ph.path_constraint(z - u - ca.sin(5 * ph.time))
-    ocp.minimize(ph.integral(u ** 2 + z ** 2))
-    sol = IpoptSolver().solve(ocp)
-    assert sol.success
-    tr = ocp._transcription
-    lbw, ubw = tr.bounds()
-    np.testing.assert_allclose(tr.initial_guess(sol), np.clip(sol.nlp_vector, lbw, ubw), atol=1e-9)
-
-
 def test_at_times_takes_a_boundary_from_the_phase_that_owns_it():
     """An algebraic that jumps where two phases meet: at the boundary, at_times gives the ending
     phase's last node (Radau has no algebraic node at a phase start); a state, the next phase's
