@@ -21,7 +21,7 @@ run: $(STAMP)
 # the sprint cadences [rpm] whose points are committed in results/van_soest/points: make run
 # regenerates their tables and figures in seconds from them (--stored-only: a cadence one model
 # lacks is listed as not solved); make sprint-sweep solves missing points (4-25 min each)
-SPRINT_SOLVED := 90:190:10
+SPRINT_SOLVED := 60:190:10
 
 # extends the committed power-cadence sweep to 60-240 rpm (resumes; hours on 2 cores, see README)
 sprint-sweep: $(STAMP)
