@@ -730,8 +730,7 @@ class IsokineticSprint:
 
 
 def continue_on_off(settings: SprintSettings, source, step_rpm=5.0, model=None, log=None, min_step_rpm=None,
-                    update_order=True, smooth_fallback=False, smooth_step_rpm=None, hard_switches=False,
-                    conversion_settings=None):
+                    update_order=True, smooth_step_rpm=None, hard_switches=False, conversion_settings=None):
     """On/off at ``settings.cadence_rpm`` by continuation in cadence from ``source`` (an on/off
     SprintSolution or StoredOnOff at another cadence) in steps of at most ``step_rpm``, halved
     after a failed step down to ``min_step_rpm`` (default step / 8; smooth switches: down to
@@ -740,10 +739,10 @@ def continue_on_off(settings: SprintSettings, source, step_rpm=5.0, model=None, 
     ``update_order``: the order update of collapsed phases at the last step.  Measured in the
     committed sweep from 120 rpm: every 5 rpm step up to 155 converged; 155 -> 160, 120 -> 115 and
     110 -> 105 failed in 400 iterations, and smaller steps (down to 1.25 rpm) converged.
-    ``smooth_fallback``: when even the smallest step of a phase (switch-order) walk fails, the
-    walk goes on with smooth switches from its last converged cadence (which need no switch order:
-    beyond 185 rpm the standard model's phases failed at every step down to 0.625 rpm), in steps
-    of at most ``smooth_step_rpm`` (default ``step_rpm``).  ``hard_switches``: a smooth source is
+    A smooth source walks in steps of at most ``smooth_step_rpm`` (default ``step_rpm``).  (A
+    fallback from failed phase steps to smooth switches was tried and taken out: the smooth solve
+    from the phases ran out of 400 iterations at 185 rpm, standard model, and at 120 rpm without
+    activation dynamics.)  ``hard_switches``: a smooth source is
     first turned into phases at its own cadence (:meth:`IsokineticSprint.solve_on_off_from_smooth`,
     solved with ``conversion_settings``, default ``settings``: it took 581 iterations at 120 rpm)
     and the walk goes on with phases (smooth walks of the model without activation dynamics
@@ -768,7 +767,7 @@ def continue_on_off(settings: SprintSettings, source, step_rpm=5.0, model=None, 
             if abs(c - target) < 1e-9:
                 return prob, sol, steps
     cap = smooth_step if is_smooth(source) else step_rpm  # the largest step of this walk's formulation
-    step = cap
+    step, min_step = cap, (smooth_step / 8 if is_smooth(source) else min_step)
     while True:
         c_next = target if abs(target - c) <= step + 1e-9 else c + math.copysign(step, target - c)
         prob = IsokineticSprint(replace(settings, cadence_rpm=float(c_next)), model)
@@ -787,18 +786,8 @@ def continue_on_off(settings: SprintSettings, source, step_rpm=5.0, model=None, 
             if abs(c - target) < 1e-9:
                 return prob, sol, steps
             step = min(2 * step, cap)  # a hard stretch of cadence need not last
-        elif step / 2 >= (smooth_step / 8 if is_smooth(source) else min_step) - 1e-9:
+        elif step / 2 >= min_step - 1e-9:
             step /= 2
-        elif smooth_fallback and not is_smooth(source):
-            prob = IsokineticSprint(replace(settings, cadence_rpm=float(c)), model)
-            sol = prob.solve_smooth_on_off(source)
-            steps.append(dict(sol.summary(), cadence_rpm=float(c), from_rpm=float(c)))
-            if log:
-                log(f"    on/off {c:g} rpm, smooth switches from its phases: {sol.status}")
-            if not sol.success:
-                return prob, sol, steps
-            source, cap = sol, smooth_step
-            step = cap
         else:
             return prob, sol, steps
 
@@ -850,9 +839,9 @@ def continue_to_no_activation(settings: SprintSettings, source, model=None, log=
             break
     final = IsokineticSprint(replace(settings, activation_dynamics=False), model)
     # from the last m's own states: at 120 rpm, m x 16 -> gamma = STIM converged that way (1288
-    # iterations), the simulated guess failed from m x 32 (restoration).  Fragile: with the guess's
-    # phase boundaries sampled exactly (at_times) the same step ended in restoration (431
-    # iterations), and phases straight from m x 16 ran out of 2000 iterations
+    # iterations), the simulated guess failed from m x 32 (restoration).  Fragile: in a run whose
+    # guesses sampled phase boundaries exactly (taken out again) the same step ended in restoration
+    # (431 iterations); phases straight from m x 16 ran out of 2000 iterations
     out = final.solve_smooth_on_off(sol)
     record(final, out, "gamma = c STIM")
     if not (out.success and hard_switches):

@@ -89,11 +89,6 @@ class SprintStudySettings:
     # at 300 iterations): not a bound of smooth on/off, and at 120 rpm it did not converge (~3 min);
     # off in sweeps, the phases' bound is solved for every standard point
     free_stim_after_smooth: bool = False
-    # a phase walk whose step has shrunk below this [rpm] without converging goes on with smooth
-    # switches from its last converged cadence (continue_on_off's smooth_fallback); None: no
-    # fallback, halve down to step / 8.  Off: tried at 1.25, the smooth solve from the phases ran
-    # out of 400 iterations both times (standard model at 185 rpm, no activation dynamics at 120)
-    smooth_fallback_below_rpm: float | None = None
 
     def __post_init__(self):
         unknown = [m for m in self.models if m not in MODELS]
@@ -101,8 +96,6 @@ class SprintStudySettings:
             raise ValueError(f"unknown model(s) {unknown}: use {sorted(MODELS)}.")
         if not self.cadences_rpm:
             raise ValueError("no cadence given.")
-        if self.smooth_fallback_below_rpm is not None and not self.smooth_fallback_below_rpm > 0:
-            raise ValueError(f"smooth_fallback_below_rpm must be > 0 or None, got {self.smooth_fallback_below_rpm}.")
         if self.no_activation_from not in ("neighbour", "standard"):
             raise ValueError(f"no_activation_from must be 'neighbour' or 'standard', got {self.no_activation_from!r}.")
         if not (isinstance(self.bound_max_iter, int) and self.bound_max_iter >= 1):
@@ -136,9 +129,7 @@ def _on_off_from_seed(args, settings, seed, study):
     full_budget = settings  # the Hatze-rate steps: 233-379 iterations each at 120 and 150 rpm
     settings = replace(settings, max_iter=study.continuation_max_iter)
     if seed["model"] == args["model"]:
-        fallback = study.smooth_fallback_below_rpm
         return continue_on_off(settings, stored, study.cadence_step_rpm, log=_log, update_order=study.order_update,
-                               min_step_rpm=fallback, smooth_fallback=fallback is not None,
                                smooth_step_rpm=study.smooth_cadence_step_rpm, hard_switches=study.hard_switches,
                                conversion_settings=full_budget)
     if seed["model"] != "standard" or args["model"] != "no_activation_dynamics":

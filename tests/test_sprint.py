@@ -141,16 +141,16 @@ def test_continuation_step_must_be_positive(solved):
 
 
 
-def test_a_phase_walk_that_fails_goes_on_with_smooth_switches(monkeypatch):
-    """Phase steps that fail down to the smallest step hand over to smooth switches at the last
-    converged cadence, and the walk reaches its target with them (solves replaced by stand-ins
-    that converge below 185 rpm with phases and everywhere with smooth switches)."""
+def test_a_smooth_source_walks_with_phases_after_its_conversion(monkeypatch):
+    """A smooth source is first solved with phases at its own cadence, then walks with phase steps;
+    without the conversion, or when it fails, the walk keeps smooth switches in their smaller
+    steps (solves replaced by stand-ins that converge)."""
     from types import SimpleNamespace
 
     from problems import sprint
 
     class Stand:
-        def __init__(self, kind, cadence, success):
+        def __init__(self, kind, cadence, success=True):
             self.kind, self.cadence_rpm, self.success = kind, cadence, success
             self.status = "Solve_Succeeded" if success else "Maximum_Iterations_Exceeded"
             self.solution = SimpleNamespace(phases=[SimpleNamespace(duration=0.1)])
@@ -158,26 +158,30 @@ def test_a_phase_walk_that_fails_goes_on_with_smooth_switches(monkeypatch):
         def summary(self):
             return {"formulation": self.kind, "success": self.success}
 
-    def phases(prob, source, update_order=True):
-        return Stand("on_off", prob.settings.cadence_rpm, prob.settings.cadence_rpm <= 185.0)
+    converts = []
 
-    def smooth(prob, source, rise_deg=None, simulate=False):
-        return Stand(sprint.SMOOTH, prob.settings.cadence_rpm, True)
+    def convert(prob, smooth):
+        return Stand("on_off", prob.settings.cadence_rpm, converts[0])
 
-    monkeypatch.setattr(sprint.IsokineticSprint, "solve_on_off_continued", phases)
-    monkeypatch.setattr(sprint.IsokineticSprint, "solve_smooth_on_off", smooth)
-    source = Stand("on_off", 180.0, True)
-    settings = SprintSettings(cadence_rpm=190.0)
-    prob, sol, steps = sprint.continue_on_off(settings, source, step_rpm=5.0, min_step_rpm=1.25,
-                                              smooth_fallback=True, smooth_step_rpm=2.5)
-    assert sol.success and sol.kind == sprint.SMOOTH and prob.settings.cadence_rpm == 190.0
-    walk = [(s["cadence_rpm"], s["formulation"], s["success"]) for s in steps]
-    assert walk == [(185.0, "on_off", True), (190.0, "on_off", False), (187.5, "on_off", False),
-                    (186.25, "on_off", False), (185.0, sprint.SMOOTH, True), (187.5, sprint.SMOOTH, True),
-                    (190.0, sprint.SMOOTH, True)]
-    # without the fallback the walk ends failed at the smallest step
-    prob, sol, steps = sprint.continue_on_off(settings, source, step_rpm=5.0, min_step_rpm=1.25)
-    assert not sol.success and steps[-1]["cadence_rpm"] == 186.25
+    monkeypatch.setattr(sprint.IsokineticSprint, "solve_on_off_from_smooth", convert)
+    monkeypatch.setattr(sprint.IsokineticSprint, "solve_on_off_continued",
+                        lambda prob, source, update_order=True: Stand("on_off", prob.settings.cadence_rpm))
+    monkeypatch.setattr(sprint.IsokineticSprint, "solve_smooth_on_off",
+                        lambda prob, source, rise_deg=None, simulate=False: Stand(sprint.SMOOTH, prob.settings.cadence_rpm))
+    source = Stand(sprint.SMOOTH, 120.0)
+    settings = SprintSettings(cadence_rpm=125.0)
+
+    def walk(**kw):
+        prob, sol, steps = sprint.continue_on_off(settings, source, step_rpm=5.0, smooth_step_rpm=2.5, **kw)
+        assert sol.success and prob.settings.cadence_rpm == 125.0
+        return sol.kind, [(s["cadence_rpm"], s["formulation"], s["success"]) for s in steps]
+
+    converts[:] = [True]
+    assert walk(hard_switches=True) == ("on_off", [(120.0, "on_off", True), (125.0, "on_off", True)])
+    assert walk() == (sprint.SMOOTH, [(122.5, sprint.SMOOTH, True), (125.0, sprint.SMOOTH, True)])
+    converts[:] = [False]
+    assert walk(hard_switches=True) == (sprint.SMOOTH, [(120.0, "on_off", False), (122.5, sprint.SMOOTH, True),
+                                                        (125.0, sprint.SMOOTH, True)])
 
 
 def test_stored_seed_carries_the_multipliers(solved):
