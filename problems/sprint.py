@@ -756,12 +756,8 @@ def continue_on_off(settings: SprintSettings, source, step_rpm=5.0, model=None, 
     smooth_step = step_rpm if smooth_step_rpm is None else smooth_step_rpm
     steps, prob, sol = [], None, None
     if hard_switches and is_smooth(source):
-        base = conversion_settings or settings
-        prob = IsokineticSprint(replace(base, cadence_rpm=float(c)), model)
-        sol = prob.solve_on_off_from_smooth(source)
-        steps.append(dict(sol.summary(), cadence_rpm=float(c), from_rpm=float(c)))
-        if log:
-            log(f"    on/off {c:g} rpm, phases from its smooth switches: {sol.status}")
+        prob = IsokineticSprint(replace(conversion_settings or settings, cadence_rpm=float(c)), model)
+        sol = _phases_from_smooth(prob, source, steps, log)
         if sol.success:
             source = sol
             if abs(c - target) < 1e-9:
@@ -846,12 +842,18 @@ def continue_to_no_activation(settings: SprintSettings, source, model=None, log=
     record(final, out, "gamma = c STIM")
     if not (out.success and hard_switches):
         return final, out, steps
-    exact = final.solve_on_off_from_smooth(out)
-    steps.append(dict(exact.summary(), cadence_rpm=float(settings.cadence_rpm), from_rpm=float(settings.cadence_rpm),
-                      hard_switches="phases seeded by the smooth optimum"))
-    if log:
-        log(f"    on/off {settings.cadence_rpm:g} rpm, phases from the smooth optimum: {exact.status}")
+    exact = _phases_from_smooth(final, out, steps, log)
     return final, (exact if exact.success else out), steps
+
+
+def _phases_from_smooth(prob, smooth, steps, log=None):
+    """``prob.solve_on_off_from_smooth(smooth)``, recorded in ``steps`` as a step at its own cadence."""
+    sol = prob.solve_on_off_from_smooth(smooth)
+    c = float(prob.settings.cadence_rpm)
+    steps.append(dict(sol.summary(), cadence_rpm=c, from_rpm=c, hard_switches="phases seeded by the smooth optimum"))
+    if log:
+        log(f"    on/off {c:g} rpm, phases from the smooth optimum: {sol.status}")
+    return sol
 
 
 # ---------------------------------------------------------------------- helpers
