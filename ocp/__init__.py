@@ -11,6 +11,8 @@ from .problem import Free, OptimalControlProblem, Phase
 from .schemes import Collocation, HermiteSimpson, Trapezoidal, scheme_from_name
 from .solution import Solution, SolveFailedError
 from .solver import IpoptSolver
+from .transcription import Transcription
 
 __all__ = ["Free", "OptimalControlProblem", "Phase", "Collocation", "HermiteSimpson", "Trapezoidal",
-           "scheme_from_name", "Solution", "SolveFailedError", "IpoptSolver"]
+           "scheme_from_name", "Solution", "SolveFailedError", "IpoptSolver",
+           "Transcription"]

@@ -189,6 +189,11 @@ class Solution:
                 f"solution.unseal() to inspect it anyway.")
 
     @property
+    def transcription(self):
+        """The NLP this solution solved (its variable layout, scales and Lagrangian gradient)."""
+        return self._transcription
+
+    @property
     def nlp_vector(self):
         """The scaled NLP variables as solved: store them to start a later solve of the same
         problem exactly here (``solver.solve(problem, guess=vector)``)."""

@@ -461,3 +461,40 @@ class Transcription:
             phases.append(dict(state_time=ts, control_time=tcn, values=values, duration=durations[ph.index],
                                start_time=t0 + sum(durations[:ph.index])))
         return t0, durations, params, phases
+
+    # ------------------------------------------------------------------ sensitivities
+    def variable_scales(self):
+        """Scale of each NLP variable: physical value = scale * NLP value."""
+        s = np.empty(self._offset)
+        for start, rows, cols, _, sc in self._bound_blocks:
+            s[start:start + rows * cols] = np.repeat(sc.reshape(rows, 1), cols, axis=1).ravel(order="F")
+        return s
+
+    def same_layout(self, other: "Transcription"):
+        """Whether ``other`` has this NLP's variables and constraints in the same places (so that a
+        vector or multipliers of one mean the same in the other, up to the variables' scales)."""
+        keys = [(k, v[:3]) for k, v in self.blocks.items()]
+        return (self._offset == other._offset and self.lbg.size == other.lbg.size
+                and keys == [(k, v[:3]) for k, v in other.blocks.items()])
+
+    def lagrangian_gradient(self, x_physical, lam_g, constants=None):
+        """d(f + lam_g' g)/dx at the variables ``x_physical`` (physical units, e.g. another NLP's
+        optimum of the same layout times its scales), per physical unit of each variable.  At an
+        optimum of this NLP it is minus the bound multipliers (zero on free variables); for a
+        neighbouring NLP it is the first-order change of the objective as a variable moves along
+        the constraints (the multipliers priced as at the optimum)."""
+        if getattr(self, "_lagrangian_gradient", None) is None:
+            lam = self.X.sym("lam_g", self.g.shape[0])
+            self._lagrangian_gradient = ca.Function("lagrangian_gradient", [self.w, self.constants_mx, lam],
+                                                    [ca.gradient(self.f + ca.dot(lam, self.g), self.w)])
+        sc = self.variable_scales()
+        p = self.constant_values() if constants is None else constants
+        g = self._lagrangian_gradient(np.asarray(x_physical, float) / sc, p, np.asarray(lam_g, float))
+        return np.array(g).ravel() / sc
+
+    def duration_index(self, phase_index):
+        """Position of a free phase duration in the NLP vector."""
+        key = ("T", phase_index)
+        if key not in self.blocks:
+            raise ValueError(f"phase {phase_index} has a fixed duration: it is not an NLP variable.")
+        return self.blocks[key][0]

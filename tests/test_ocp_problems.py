@@ -298,3 +298,45 @@ def test_restart_from_a_stored_vector_and_multipliers():
     with pytest.raises(ValueError, match="multipliers"):
         warm.solve(ocp, guess=sol.nlp_vector, multipliers=(sol.multipliers[0][:-1], sol.multipliers[1]))
     assert warm.accepts(ocp, sol.multipliers) and not warm.accepts(ocp, (sol.multipliers[0][:-1], sol.multipliers[1]))
+
+
+def test_lagrangian_gradient_is_the_sensitivity_of_the_optimum():
+    """Rest-to-rest unit move of a double integrator, min int u^2, duration T <= 1.5 (active):
+    J*(T) = 12/T^3, so by the envelope theorem dL/dT at the optimum is dJ*/dT = -36/T^4, and it is
+    minus the duration's bound multiplier (KKT).  A rebuilt problem has the same layout, a finer
+    mesh does not."""
+    def build(intervals=10):
+        ocp = OptimalControlProblem("min_energy")
+        ph = ocp.add_phase(Free(0.5, 1.5, 1.0), intervals, "radau3")
+        x = ph.state("x", initial=0.0, final=1.0)
+        v = ph.state("v", initial=0.0, final=0.0)
+        u = ph.control("u", -100, 100)
+        ph.dynamics({x: v, v: u})
+        ocp.minimize(ph.integral(u ** 2))
+        return ocp
+
+    ocp = build()
+    sol = IpoptSolver(tol=1e-10).solve(ocp)
+    assert sol.success and sol.durations[0] == pytest.approx(1.5, abs=1e-6)
+    tr = sol.transcription
+    grad = tr.lagrangian_gradient(sol.nlp_vector * tr.variable_scales(), sol.multipliers[1])
+    i = tr.duration_index(0)
+    assert grad[i] == pytest.approx(-36 / 1.5 ** 4, rel=1e-3)
+    assert grad[i] == pytest.approx(-sol.multipliers[0][i] / tr.variable_scales()[i], rel=1e-6)
+    free = np.ones(grad.size, bool)
+    free[i] = False
+    interior = free & (np.abs(sol.multipliers[0]) < 1e-9)
+    assert np.max(np.abs(grad[interior])) < 1e-6
+    from ocp import Transcription
+    assert tr.same_layout(Transcription(build(), "MX")) and not tr.same_layout(Transcription(build(12), "MX"))
+    with pytest.raises(ValueError, match="fixed duration"):
+        Transcription(bang_bang_fixed(), "MX").duration_index(0)
+
+
+def bang_bang_fixed():
+    ocp = OptimalControlProblem("fixed")
+    ph = ocp.add_phase(1.0, 4, "radau3")
+    x = ph.state("x", initial=0.0)
+    ph.dynamics({x: 1.0})
+    ocp.minimize(ph.final(x))
+    return ocp
