@@ -28,7 +28,7 @@ import casadi as ca
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from ocp import Free, IpoptSolver, OptimalControlProblem
+from ocp import Free, IpoptSolver, OptimalControlProblem, Transcription
 from .van_soest_casius import VanSoestCasiusModel, build_model, reference_foot_angle
 
 # a first guess of who is on where (crank deg): extensors in the downstroke, flexors in the upstroke;
@@ -51,6 +51,10 @@ class SprintSettings:
     legs: int = 2  # power reported for two legs (left-right symmetry), as in the paper
     power_scale_W: float = 500.0  # order of the objective, for scaling only
     swap_rounds: int = 1  # order updates after collapsed on/off phases
+    # an order update is solved only if exchanging the switches of a collapsed phase gains at least
+    # this much mean power [W, all legs] per crank degree the phase opens, to first order (the
+    # exchanges tried: 0.03-0.04 W/deg at 120-150 rpm, which gained 0.02-0.07 W once solved)
+    order_update_min_gain_W_per_deg: float = 0.01
     reserve_weight: float = 1e-3  # [1/(N m)^2] penalty of the foot reserve moment in the first stage
     stim_regularisation: float = 1e-3  # weight (x power scale) of the quadratic STIM cost of free STIM
     # model without activation dynamics: Hatze's m raised by these factors before gamma = STIM
@@ -282,6 +286,7 @@ class IsokineticSprint:
         ocp.sprint_power = total / P
         ocp.maximize(ocp.sprint_power, scale=self.settings.power_scale_W)
         ocp.sprint_events = list(events)
+        ocp.sprint_frozen = tuple(frozen)
         ocp.sprint_phase_guess = (t0 + np.concatenate([[0.0], np.cumsum(d_guess)[:-1]]), d_guess)
         return ocp
 
@@ -695,19 +700,37 @@ class IsokineticSprint:
         return self._update_order(sol) if update_order else sol
 
     def _update_order(self, best):
+        """Exchange the two switches around a collapsed phase and solve again (kept only if better),
+        up to ``settings.swap_rounds`` times.  Only the phase whose exchange gains most to first
+        order (:meth:`SprintSolution.switch_sensitivities`) is tried, and only if that gain is at
+        least ``settings.order_update_min_gain_W_per_deg``.  Measured from the stored optima: 130
+        and 150 rpm converged in 45 and 22 iterations (+0.02 and +0.03 W; before the events were
+        kept in place, these trials ran out of 400 iterations, 160-330 s each); at 60 rpm GLU on /
+        SOL on (0.44 W/deg) ended in restoration failure, from the interpolated guess and from the
+        optimum's own NLP vector alike."""
         history = [best.summary()]
         for _ in range(self.settings.swap_rounds):
             if not best.success:
                 break
-            swapped = best.swapped_events()
-            if swapped is None:
+            sens = best.switch_sensitivities()
+            if not sens:
                 break
-            # the optimum's own layout and nodes: only the collapsed phase changes its pattern (at
-            # 110 rpm this trial did not converge in 400 iterations either, nor with the default layout)
-            ocp = self.build_on_off(swapped, layout=best.phase_layout())
+            top = max(sens, key=lambda d: d["swapped_W_per_deg"])
+            if top["swapped_W_per_deg"] < self.settings.order_update_min_gain_W_per_deg:
+                history.append({"order_update": "not tried", "switch_sensitivities": sens,
+                                "reason": f"no exchange gains {self.settings.order_update_min_gain_W_per_deg:g} "
+                                          f"W/deg to first order"})
+                break
+            k = top["phase"]
+            # the optimum's own layout and nodes: only the collapsed phase changes its pattern, and
+            # it alone is free to open (at 110 rpm this trial did not converge in 400 iterations
+            # either, nor with the default layout)
+            frozen = tuple(j for j in best.ocp.sprint_frozen if j != k)
+            ocp = self.build_on_off(best.swapped_events(k), layout=best.phase_layout(), frozen=frozen)
             guess = _CycleGuess(best.solution, ocp.sprint_phase_guess, self.period)
             trial = self._solve("on_off", ocp, guess=guess, solver=self.seeded_solver)
-            history.append(trial.summary())
+            history.append(dict(trial.summary(), order_update=f"exchanged {' / '.join(top['switches'])}",
+                                switch_sensitivities=sens))
             if trial.success and trial.mean_power > best.mean_power + 1e-6 * abs(best.mean_power):
                 best = trial
             else:
@@ -1167,23 +1190,55 @@ class SprintSolution:
                                 for k, sign in ((0, +1), (1, -1))], P)
         return [(ps.start_time, i, sign) for ps, (_, i, sign) in zip(self.solution.phases, self.ocp.sprint_events)]
 
-    def swapped_events(self, tol=1e-3):
-        """Events with the order updated around the first collapsed phase between switches of two
-        different muscles; None when no phase collapsed."""
-        P = self.problem.period
-        ev = self.ocp.sprint_events
-        starts = [ps.start_time for ps in self.solution.phases]
-        durs = [ps.duration for ps in self.solution.phases]
+    def collapsed_phases(self, tol=1e-3):
+        """Indices of on/off phases shorter than ``tol`` of the cycle between switches of two
+        different muscles (their events coincide)."""
+        P, ev = self.problem.period, self.ocp.sprint_events
         m = len(ev)
-        for k in range(m):
-            a, b = k, (k + 1) % m
-            if durs[k] < tol * P and ev[a][1] != ev[b][1]:
-                new = [(starts[j], i, s) for j, (_, i, s) in enumerate(ev)]
-                new[a], new[b] = (new[b][0], new[b][1], new[b][2]), (new[a][0], new[a][1], new[a][2])
-                new[a] = (starts[a], new[a][1], new[a][2])
-                new[b] = (starts[a] + 1e-4 * P, new[b][1], new[b][2])
-                return sort_events(new, P)
-        return None
+        return [k for k, ps in enumerate(self.solution.phases)
+                if ps.duration < tol * P and ev[k][1] != ev[(k + 1) % m][1]]
+
+    def swapped_events(self, k):
+        """The events with the two switches around phase ``k`` exchanged, at the solved times and
+        in the same places (phase j still starts at event j, so this solution's layout still fits:
+        sorting them by time once rotated the list whenever the first event fell before t = 0)."""
+        ev, m = self.ocp.sprint_events, len(self.ocp.sprint_events)
+        new = [(ps.start_time, i, s) for ps, (_, i, s) in zip(self.solution.phases, ev)]
+        a, b = k, (k + 1) % m
+        new[a], new[b] = (new[a][0], new[b][1], new[b][2]), (new[b][0], new[a][1], new[a][2])
+        return new
+
+    def switch_sensitivities(self, tol=1e-3):
+        """For each collapsed phase (:meth:`collapsed_phases`): the first-order change of mean crank
+        power [W, all legs] per crank degree the phase opened, as it is ("open_W_per_deg") and with
+        its two switches exchanged ("swapped_W_per_deg"), from the Lagrangian gradient at this
+        optimum with its multipliers.  Both negative: the switches coincide at the optimum (a
+        genuine simultaneous switch); swapped positive: the order holds them together and the
+        swap gains power."""
+        if self.kind != "on_off" or not self.success:
+            return []
+        prob, sol = self.problem, self.solution
+        tr = sol.transcription
+        x = sol.nlp_vector * tr.variable_scales()
+        lam_g = sol.multipliers[1]
+        per_deg = -prob.settings.power_scale_W * prob.settings.legs * prob.period / 360.0
+        names, ev = prob.model.names, self.ocp.sprint_events
+        frozen = self.ocp.sprint_frozen
+        out = []
+        for k in self.collapsed_phases(tol):
+            ocp = prob.build_on_off(self.swapped_events(k), layout=self.phase_layout(), frozen=frozen)
+            ocp.lift_phase_times = self.ocp.lift_phase_times
+            swapped = Transcription(ocp, "MX")
+            if not swapped.same_layout(tr):
+                raise RuntimeError(f"the swapped problem at phase {k} does not have the solved problem's layout.")
+            e1, e2 = ev[k], ev[(k + 1) % len(ev)]
+            out.append({"phase": k, "switches": [f"{names[e1[1]]} {'on' if e1[2] > 0 else 'off'}",
+                                                 f"{names[e2[1]]} {'on' if e2[2] > 0 else 'off'}"],
+                        "crank_deg": float(np.mod(prob.omega * e1[0], 2 * np.pi) * 180 / np.pi),
+                        "open_W_per_deg": float(per_deg * tr.lagrangian_gradient(x, lam_g)[tr.duration_index(k)]),
+                        "swapped_W_per_deg": float(per_deg * swapped.lagrangian_gradient(x, lam_g)[
+                            swapped.duration_index(k)])})
+        return out
 
     def trajectory(self, samples=361):
         """DataFrame over one cycle (1 deg of crank angle by default): crank angle, crank power,

@@ -61,9 +61,11 @@ class SprintStudySettings:
     cadence_step_rpm: float = 5.0
     # IPOPT iterations per continuation step before the step is halved (120 -> 115 rpm took 209)
     continuation_max_iter: int = 400
-    # the order update (swap the events at a collapsed phase, solve again) after a continued point:
-    # off, because in the sweep 110-170 rpm the swapped problem never converged in 400 iterations
-    # (6 of 6 points, 160-330 s each) while collapsed phases stayed at zero length
+    # the order update (exchange the switches at a collapsed phase, solve again) after a continued
+    # point: off.  In the sweep 110-170 rpm it never converged in 400 iterations (6 of 6 points,
+    # 160-330 s each), but at 130-170 rpm those trials started from a rotated event list (fixed,
+    # SprintSolution.swapped_events); now 130 and 150 rpm converge (+0.02-0.03 W), 60 rpm fails.  The stored points were solved without it;
+    # coincident_switches.csv prices the exchanges instead
     order_update: bool = False
     # the model without activation dynamics is reached from the standard model's on/off at the same
     # cadence by raising Hatze's rate constant m in steps of this factor (smooth on/off, see
@@ -201,6 +203,8 @@ def solve_point(args, seed=None, study: "SprintStudySettings | None" = None):
                        "VAS_ce_velocity_lopt_s": tr.VAS_ce_velocity_lopt_s.tolist(),
                        "VAS_active_state": tr.VAS_active_state.tolist(), "VAS_stim": tr.VAS_stim.tolist()},
         "on_off_seed": StoredOnOff.of(on_off).to_dict(),
+        # coincident switches priced to first order: simultaneous, or held together by the order
+        "switch_sensitivities": on_off.switch_sensitivities(),
         "on_off_solve_s": on_off.solve_time,
         "muscles": list(prob.model.names),
     })
@@ -300,6 +304,30 @@ def hatze_rate_table(point):
     return pd.DataFrame(rows) if rows else None
 
 
+def coincident_switch_table(results):
+    """One row per collapsed on/off phase of each solved point that priced its switches
+    (``switch_sensitivities``, SprintSolution.switch_sensitivities): the two switches, their crank
+    angle, and the first-order power change [W, two legs] per crank degree of opening the phase as
+    it is and with the switches exchanged.  ``verdict``: "simultaneous" where both cost more than
+    SprintSettings.order_update_min_gain_W_per_deg (the optimum switches them together), "held by
+    the order" where the exchange gains more than that (the phase order keeps them together; an
+    order update would move them), else "flat".  None if no point has them."""
+    rows = []
+    for r in results.values():
+        for d in (r or {}).get("switch_sensitivities") or []:
+            rows.append({"model": r["model"], "cadence_rpm": r["cadence_rpm"], "first_switch": d["switches"][0],
+                         "second_switch": d["switches"][1], "crank_deg": d["crank_deg"],
+                         "open_W_per_deg": d["open_W_per_deg"], "swapped_W_per_deg": d["swapped_W_per_deg"],
+                         "verdict": _verdict(d)})
+    return pd.DataFrame(rows).sort_values(["model", "cadence_rpm", "crank_deg"], kind="stable") if rows else None
+
+
+def _verdict(d, tol=SprintSettings.order_update_min_gain_W_per_deg):
+    if d["swapped_W_per_deg"] > tol:
+        return "held by the order"
+    return "simultaneous" if max(d["open_W_per_deg"], d["swapped_W_per_deg"]) < -tol else "flat"
+
+
 def write_outputs(results, settings, out: Path, wall_time):
     out.mkdir(parents=True, exist_ok=True)
     rows = []
@@ -345,6 +373,9 @@ def write_outputs(results, settings, out: Path, wall_time):
             pd.DataFrame([{"muscle": k, "onset_deg": v[0], "offset_deg": v[1]} for k, v in r["on_off_deg"].items()]) \
                 .to_csv(out / ("stim_120rpm.csv" if m == "standard" else f"stim_120rpm_{m}.csv"), index=False,
                         float_format="%.3f")
+    coincident = coincident_switch_table(results)
+    if coincident is not None:
+        coincident.to_csv(out / "coincident_switches.csv", index=False, float_format="%.4g")
     rate = hatze_rate_table(results.get(point_key("no_activation_dynamics", 120.0)))
     if rate is not None:
         rate.to_csv(out / "hatze_rate_120rpm.csv", index=False, float_format="%.6g")

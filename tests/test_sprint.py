@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from problems.sprint import IsokineticSprint, SprintSettings
+from problems.sprint import IsokineticSprint, SprintSettings, pattern_of_phases
 
 
 @pytest.fixture(scope="module")
@@ -36,6 +36,24 @@ def test_energy_bookkeeping_closes(solved):
         assert abs(b["imbalance_J"]) < 1e-3 * b["muscle_work_J"], (kind, b)
         assert abs(b["segment_energy_change_J"]) < 1e-6 * b["muscle_work_J"]  # periodic
         assert b["worst_power_residual_W"] < 1e-6 * np.abs(b["crank_work_J"])
+
+
+def test_collapsed_phases_price_their_switches(solved):
+    """No collapsed phase of the optimum gains power by opening as it is (it sits at its zero-length
+    bound: KKT); exchanging its two switches keeps every phase in its place (event j still starts
+    phase j) and changes the pattern of that phase only.  The order update was priced first."""
+    prob, res = solved
+    on = res["on_off"]
+    sens = on.switch_sensitivities()
+    assert sens, "the 120 rpm optimum has coincident switches"
+    for s in sens:
+        assert s["open_W_per_deg"] < 1e-3, s
+        k = s["phase"]
+        ev = on.swapped_events(k)
+        assert [e[0] for e in ev] == pytest.approx([ps.start_time for ps in on.solution.phases], abs=1e-12)
+        old, new = pattern_of_phases(on.ocp.sprint_events, prob.n), pattern_of_phases(ev, prob.n)
+        assert [j for j in range(len(ev)) if not np.array_equal(old[j], new[j])] == [k]
+    assert any("switch_sensitivities" in h for h in on.order_history)
 
 
 def test_on_off_is_one_interval_per_muscle(solved):
@@ -316,3 +334,23 @@ def test_hatze_rate_table_reads_the_homotopy_steps_of_a_point():
     assert np.isnan(t.hatze_m_per_s.iloc[-1]) and t.calcium_time_constant_ms.iloc[-1] == 0.0
     assert hatze_rate_table({"success": False, "continuation": steps}) is None
     assert hatze_rate_table({"success": True, "continuation": [{"cadence_rpm": 125.0, "success": True}]}) is None
+
+
+def test_coincident_switch_table_sorts_out_simultaneous_switches_from_held_ones():
+    """One row per priced collapsed phase; an exchange that gains more than the order-update
+    threshold is "held by the order", one where both ways cost more than it is "simultaneous",
+    the rest "flat"; points without prices (failed, smooth, older) add no rows."""
+    from problems.sprint_study import coincident_switch_table
+
+    def priced(open_, swapped):
+        return {"phase": 1, "switches": ["GLU on", "SOL on"], "crank_deg": 1.0, "open_W_per_deg": open_,
+                "swapped_W_per_deg": swapped}
+
+    tol = SprintSettings().order_update_min_gain_W_per_deg
+    results = {"a": {"model": "standard", "cadence_rpm": 60.0,
+                     "switch_sensitivities": [priced(-0.4, 0.44), priced(-0.4, -0.6), priced(-0.4, 0.5 * tol)]},
+               "b": {"model": "standard", "cadence_rpm": 70.0, "success": False}, "c": None}
+    t = coincident_switch_table(results)
+    assert list(t.verdict) == ["held by the order", "simultaneous", "flat"]
+    assert list(t.first_switch) == ["GLU on"] * 3 and set(t.cadence_rpm) == {60.0}
+    assert coincident_switch_table({"b": results["b"]}) is None
