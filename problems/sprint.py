@@ -606,6 +606,8 @@ class IsokineticSprint:
         return self._solve_free_two_stages(guess or self.reference_guess(), intervals)
 
     def _solve_free_two_stages(self, guess, intervals):
+        # stage 2 as its own NLP: stage 1's NLP with the reserve bounded to zero (no second SX build,
+        # 8.6 s at 120 rpm) took 761 iterations instead of 95 and led on/off to 1295.9 W, not 1297.6
         stage1 = self._solve("free", self.build_free(guess, intervals=intervals,
                                                      reserve_weight=self.settings.reserve_weight))
         if not stage1.success:
@@ -1222,7 +1224,7 @@ class SprintSolution:
         x = sol.nlp_vector * tr.variable_scales()
         lam_g = sol.multipliers[1]
         per_deg = -prob.settings.power_scale_W * prob.settings.legs * prob.period / 360.0
-        names, ev = prob.model.names, self.ocp.sprint_events
+        names, ev = prob.model.names, self.solved_events()
         frozen = self.ocp.sprint_frozen
         out = []
         for k in self.collapsed_phases(tol):

@@ -46,8 +46,11 @@ def test_collapsed_phases_price_their_switches(solved):
     on = res["on_off"]
     sens = on.switch_sensitivities()
     assert sens, "the 120 rpm optimum has coincident switches"
+    angles = on.on_off_angles()
     for s in sens:
         assert s["open_W_per_deg"] < 1e-3, s
+        muscle, which = s["switches"][0].split()
+        assert s["crank_deg"] == pytest.approx(angles[muscle][0 if which == "on" else 1], abs=1e-9)
         k = s["phase"]
         ev = on.swapped_events(k)
         assert [e[0] for e in ev] == pytest.approx([ps.start_time for ps in on.solution.phases], abs=1e-12)

@@ -21,14 +21,14 @@ from problems.sprint_study import MODELS
 from problems.sweep import write_point
 
 
-def main(folder="results/van_soest/points", max_iter=400):
+def main(folder="results/van_soest/points", max_iter=400, again=False):
     skipped = []
     for path in sorted(Path(folder).glob("*.json")):
         d = json.loads(path.read_text())
         seed = d.get("on_off_seed")
         if not d.get("success") or seed is None or seed.get("formulation", "phases") != "phases":
             continue
-        if "switch_sensitivities" in d:
+        if "switch_sensitivities" in d and not (again and "switch_sensitivities_from" in d):
             continue
         t = time.perf_counter()
         prob = IsokineticSprint(SprintSettings(cadence_rpm=d["cadence_rpm"], activation_dynamics=MODELS[d["model"]],
@@ -51,4 +51,6 @@ def main(folder="results/van_soest/points", max_iter=400):
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--folder", default="results/van_soest/points")
-    main(ap.parse_args().folder)
+    ap.add_argument("--again", action="store_true", help="price again the points this tool priced before")
+    a = ap.parse_args()
+    main(a.folder, again=a.again)
