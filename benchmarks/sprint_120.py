@@ -103,7 +103,12 @@ def main(argv=None):
     on_off = res["on_off"]
     if not on_off.success:
         raise SystemExit(f"collocation failed: {on_off.status}")
-    colloc = {"time_s": t_colloc, "on_off_power_W": on_off.mean_power_legs,
+    free = res["free_uniform_mesh"]
+    stages_s = {  # building included; the bound is a check of the on/off optimum, not part of it
+        "free_stim_s": free.solve_time + sum(st.get("build_and_solve_time_s", 0.0) for st in free.stages),
+        "on_off_s": sum(h.get("build_and_solve_time_s", 0.0) for h in on_off.order_history),
+        "free_bound_s": res["free_bound"].solve_time if "free_bound" in res else None}
+    colloc = {"time_s": t_colloc, "stages_s": stages_s, "on_off_power_W": on_off.mean_power_legs,
               "free_bound_power_W": res["free"].mean_power_legs, "on_off_deg": on_off.on_off_angles()}
     print(f"collocation: {t_colloc:.0f} s, on/off {colloc['on_off_power_W']:.1f} W", flush=True)
 
