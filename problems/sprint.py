@@ -69,6 +69,10 @@ class SprintSettings:
     # muscle with a slack SEE then shortens at -b_rel/a_rel = -12.7 l_opt/s at once; a switch-off
     # drops q towards q0 and the stretched SEE recoils through the CE at up to ~1000 l_opt/s
     ce_velocity_bounds: tuple | None = None
+    # scale of the CE velocity variable [l_opt/s]; None: 5, or 50 where STIM acts on q (no activation
+    # dynamics: an off muscle at q0 recoils at up to ~1000 l_opt/s).  With 5 there, the step 120 ->
+    # 120.5 rpm stalled at a dual infeasibility of 6e-6 in v_CE (400 iterations); with 50 it converged
+    ce_velocity_scale: float | None = None
     # linear tails of the van Soest force-velocity curve (VanSoestMuscles.ce_force); None: on where
     # STIM acts on q (no activation dynamics); continue_to_no_activation sets it on every step
     force_velocity_tails: bool | None = None
@@ -216,7 +220,8 @@ class IsokineticSprint:
         w = ph.state("foot_velocity", -80.0, 80.0, scale=10.0, guess=guess.get("foot_velocity"))
         lce = ph.state("lce_rel", 0.3, 1.9, size=n, guess=guess.get("lce_rel"))
         v_lo, v_up = s.ce_velocity_bounds or ((-20.0, 2000.0) if self.linear_tails else (-12.5, 25.0))
-        v = ph.algebraic("v_ce", v_lo, v_up, size=n, scale=5.0, guess=guess.get("v_ce"))
+        v_scale = s.ce_velocity_scale or (5.0 if s.activation_dynamics else 50.0)
+        v = ph.algebraic("v_ce", v_lo, v_up, size=n, scale=v_scale, guess=guess.get("v_ce"))
         if s.activation_dynamics:
             g = ph.state("gamma_rel", 0.0, 1.0, size=n, guess=guess.get("gamma_rel"))
             ph.dynamics([(g, self.model.muscles.activation_dynamics.m * (stim - g))])

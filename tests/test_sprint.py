@@ -357,3 +357,21 @@ def test_coincident_switch_table_sorts_out_simultaneous_switches_from_held_ones(
     assert list(t.verdict) == ["held by the order", "simultaneous", "flat"]
     assert list(t.first_switch) == ["GLU on"] * 3 and set(t.cadence_rpm) == {60.0}
     assert coincident_switch_table({"b": results["b"]}) is None
+
+
+def test_the_model_without_activation_dynamics_steps_in_cadence_from_its_phases():
+    """A 2.5 rpm step of the model without activation dynamics from its stored 120 rpm phase
+    optimum converges and re-simulates within 0.5 %.  (With the fibre velocity scaled by 5 l_opt/s,
+    as for the standard model, such steps stalled at a dual infeasibility of ~6e-6 in v_CE and ran
+    out of 400 iterations; SprintSettings.ce_velocity_scale.)"""
+    import json
+    from pathlib import Path
+
+    from problems.sprint import StoredOnOff
+
+    point = Path(__file__).parents[1] / "results" / "van_soest" / "points" / "no_activation_dynamics_120rpm.json"
+    seed = StoredOnOff.from_dict(json.loads(point.read_text())["on_off_seed"])
+    prob = IsokineticSprint(SprintSettings(cadence_rpm=117.5, activation_dynamics=False, max_iter=400))
+    sol = prob.solve_on_off_continued(seed, update_order=False)
+    assert sol.success, sol.status
+    assert sol.resimulate() == pytest.approx(sol.mean_power, rel=5e-3)
