@@ -730,8 +730,7 @@ class IsokineticSprint:
                 break
             k = top["phase"]
             # the optimum's own layout and nodes: only the collapsed phase changes its pattern, and
-            # it alone is free to open (at 110 rpm this trial did not converge in 400 iterations
-            # either, nor with the default layout)
+            # it alone is free to open
             frozen = tuple(j for j in best.ocp.sprint_frozen if j != k)
             ocp = self.build_on_off(best.swapped_events(k), layout=best.phase_layout(), frozen=frozen)
             guess = _CycleGuess(best.solution, ocp.sprint_phase_guess, self.period)
@@ -1231,6 +1230,7 @@ class SprintSolution:
         per_deg = -prob.settings.power_scale_W * prob.settings.legs * prob.period / 360.0
         names, ev = prob.model.names, self.solved_events()
         frozen = self.ocp.sprint_frozen
+        own = tr.lagrangian_gradient(x, lam_g)
         out = []
         for k in self.collapsed_phases(tol):
             ocp = prob.build_on_off(self.swapped_events(k), layout=self.phase_layout(), frozen=frozen)
@@ -1242,7 +1242,7 @@ class SprintSolution:
             out.append({"phase": k, "switches": [f"{names[e1[1]]} {'on' if e1[2] > 0 else 'off'}",
                                                  f"{names[e2[1]]} {'on' if e2[2] > 0 else 'off'}"],
                         "crank_deg": float(np.mod(prob.omega * e1[0], 2 * np.pi) * 180 / np.pi),
-                        "open_W_per_deg": float(per_deg * tr.lagrangian_gradient(x, lam_g)[tr.duration_index(k)]),
+                        "open_W_per_deg": float(per_deg * own[tr.duration_index(k)]),
                         "swapped_W_per_deg": float(per_deg * swapped.lagrangian_gradient(x, lam_g)[
                             swapped.duration_index(k)])})
         return out

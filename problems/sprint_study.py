@@ -64,8 +64,8 @@ class SprintStudySettings:
     # the order update (exchange the switches at a collapsed phase, solve again) after a continued
     # point: off.  In the sweep 110-170 rpm it never converged in 400 iterations (6 of 6 points,
     # 160-330 s each), but at 130-170 rpm those trials started from a rotated event list (fixed,
-    # SprintSolution.swapped_events); now 130 and 150 rpm converge (+0.02-0.03 W), 60 rpm fails.  The stored points were solved without it;
-    # coincident_switches.csv prices the exchanges instead
+    # SprintSolution.swapped_events); now 130 and 150 rpm converge (+0.02-0.03 W), 60 rpm fails.
+    # The stored points were solved without it; coincident_switches.csv prices the exchanges
     order_update: bool = False
     # the model without activation dynamics is reached from the standard model's on/off at the same
     # cadence by raising Hatze's rate constant m in steps of this factor (smooth on/off, see

@@ -330,10 +330,10 @@ def test_lagrangian_gradient_is_the_sensitivity_of_the_optimum():
     from ocp import Transcription
     assert tr.same_layout(Transcription(build(), "MX")) and not tr.same_layout(Transcription(build(12), "MX"))
     with pytest.raises(ValueError, match="fixed duration"):
-        Transcription(bang_bang_fixed(), "MX").duration_index(0)
+        Transcription(fixed_duration_problem(), "MX").duration_index(0)
 
 
-def bang_bang_fixed():
+def fixed_duration_problem():
     ocp = OptimalControlProblem("fixed")
     ph = ocp.add_phase(1.0, 4, "radau3")
     x = ph.state("x", initial=0.0)
