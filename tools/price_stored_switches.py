@@ -12,21 +12,20 @@ Run: .venv/bin/python tools/price_stored_switches.py [--folder results/van_soest
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
 
 from problems.sprint import IsokineticSprint, SprintSettings, StoredOnOff
 from problems.sprint_study import MODELS
-from problems.sweep import write_point
+from problems.sweep import load_point, write_point
 
 
 def main(folder="results/van_soest/points", max_iter=400, again=False):
     skipped = []
     for path in sorted(Path(folder).glob("*.json")):
-        d = json.loads(path.read_text())
-        seed = d.get("on_off_seed")
-        if not d.get("success") or seed is None or seed.get("formulation", "phases") != "phases":
+        d = load_point(folder, path.stem)
+        seed = (d or {}).get("on_off_seed")
+        if d is None or not d.get("success") or seed is None or seed.get("formulation", "phases") != "phases":
             continue
         if "switch_sensitivities" in d and not (again and "switch_sensitivities_from" in d):
             continue
@@ -37,7 +36,7 @@ def main(folder="results/van_soest/points", max_iter=400, again=False):
         if not sol.success or abs(sol.mean_power_legs - d["on_off_power_W"]) > 1e-4 * abs(d["on_off_power_W"]):
             got = f"{sol.mean_power_legs:.4f} W" if sol.success else sol.status
             skipped.append(f"{path.stem}: re-solve {got} (stored {d['on_off_power_W']:.4f} W)")
-            print(f"{path.stem}: not priced ({skipped[-1]})", flush=True)
+            print(f"not priced, {skipped[-1]}", flush=True)
             continue
         d["switch_sensitivities"] = sol.switch_sensitivities()
         d["switch_sensitivities_from"] = (f"re-solved from the stored seed at {d['cadence_rpm']:g} rpm: "
