@@ -492,6 +492,18 @@ class Transcription:
         g = self._lagrangian_gradient(np.asarray(x_physical, float) / sc, p, np.asarray(lam_g, float))
         return np.array(g).ravel() / sc
 
+    def constraint_violation(self, w, constants=None):
+        """Largest violation of the (scaled) constraints at the NLP vector ``w`` (scaled, as from
+        :meth:`initial_guess`): IPOPT's primal infeasibility at that point, before any bound push.
+        How consistent a guess is, without solving."""
+        if getattr(self, "_constraints", None) is None:
+            self._constraints = ca.Function("constraints", [self.w, self.constants_mx], [self.g])
+        p = self.constant_values() if constants is None else constants
+        g = np.array(self._constraints(np.asarray(w, float), p)).ravel()
+        if not g.size:
+            return 0.0
+        return float(np.max(np.maximum(self.lbg - g, 0.0) + np.maximum(g - self.ubg, 0.0)))
+
     def duration_index(self, phase_index):
         """Position of a free phase duration in the NLP vector."""
         key = ("T", phase_index)

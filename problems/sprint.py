@@ -686,7 +686,26 @@ class IsokineticSprint:
         switch order at the same crank angles, the cycle stretched to this period.  Its guess is
         off only by the change of cadence, where the free optimum's longest on-intervals are off
         by the whole switch to bang-bang (at 90 rpm that seed ended infeasible).  ``mesh_factor``
-        multiplies each phase's intervals."""
+        multiplies each phase's intervals.  A SprintSolution seeds through its values at its own
+        nodes (:class:`StoredOnOff`), as a stored point does: its polynomials, evaluated at a phase's
+        ends, take the fibre velocity across the switch, and in the model without activation
+        dynamics (an off muscle recoils at ~1000 l_opt/s) six walk steps seeded that way ran out of
+        400 iterations where the same steps from the nodes converged in 7-54.  (A finer mesh,
+        ``mesh_factor`` > 1, puts nodes between the old ones: there the polynomials are the better
+        guess.)"""
+        ocp, guess, source = self.continued_problem(source, mesh_factor)
+        lam = getattr(source, "multipliers", None) if mesh_factor == 1 else None
+        if lam is not None and self.warm_solver.accepts(ocp, lam):
+            # no cold retry after a failed warm one: 105 rpm failed both ways (400 iterations each)
+            sol = self._solve("on_off", ocp, guess=guess, solver=self.warm_solver, multipliers=lam)
+        else:
+            sol = self._solve("on_off", ocp, guess=guess, solver=self.seeded_solver)
+        return self._update_order(sol) if update_order else sol
+
+    def continued_problem(self, source, mesh_factor=1):
+        """(on/off problem, its guess, the source as used) of :meth:`solve_on_off_continued`."""
+        if isinstance(source, SprintSolution) and mesh_factor == 1:
+            source = StoredOnOff.of(source)
         r = self.period / source.period
         events = [(t * r, i, sign) for t, i, sign in source.solved_events()]
         durations, counts = source.phase_layout()
@@ -697,14 +716,7 @@ class IsokineticSprint:
         durations = np.where(durations < 1e-7 * source.period, 1e-7 * source.period, durations)
         # the neighbour's own phase durations and mesh: its nodes land where these nodes are
         ocp = self.build_on_off(events, layout=(durations * r, [mesh_factor * k for k in counts]), frozen=frozen)
-        guess = _CycleGuess(source.solution, ocp.sprint_phase_guess, self.period, time_scale=r)
-        lam = getattr(source, "multipliers", None) if mesh_factor == 1 else None
-        if lam is not None and self.warm_solver.accepts(ocp, lam):
-            # no cold retry after a failed warm one: 105 rpm failed both ways (400 iterations each)
-            sol = self._solve("on_off", ocp, guess=guess, solver=self.warm_solver, multipliers=lam)
-        else:
-            sol = self._solve("on_off", ocp, guess=guess, solver=self.seeded_solver)
-        return self._update_order(sol) if update_order else sol
+        return ocp, _CycleGuess(source.solution, ocp.sprint_phase_guess, self.period, time_scale=r), source
 
     def _update_order(self, best):
         """Exchange the two switches around a collapsed phase and solve again (kept only if better),

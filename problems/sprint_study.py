@@ -84,9 +84,10 @@ class SprintStudySettings:
     bound_max_iter: int = 600
     # where a point of the model without activation dynamics starts: "neighbour" (continuation in
     # cadence from a solved point of its model, else the homotopy) or "standard" (always the
-    # Hatze-rate homotopy from the standard model's point at the nearest cadence, ideally its own:
-    # from the 120 rpm phase optimum of this model, 1.25-5 rpm steps ran out of 400 iterations)
-    no_activation_from: str = "standard"
+    # Hatze-rate homotopy from the standard model's point at the nearest cadence, 800-2500 s a
+    # point, failed at 110 rpm).  Walks from the 120 rpm phases of this model took 5 rpm steps once
+    # the fibre velocity was scaled by 50 and guesses came from the nodes (solve_on_off_continued)
+    no_activation_from: str = "neighbour"
     # free STIM on the uniform mesh after a smooth on/off point (kind "free_uniform_mesh", capped
     # at 300 iterations): not a bound of smooth on/off, and at 120 rpm it did not converge (~3 min);
     # off in sweeps, the phases' bound is solved for every standard point

@@ -340,3 +340,31 @@ def fixed_duration_problem():
     ph.dynamics({x: 1.0})
     ocp.minimize(ph.final(x))
     return ocp
+
+
+def test_constraint_violation_measures_how_consistent_a_guess_is():
+    """x'' = 1 from rest over 1 s: the exact trajectory (x = t^2/2, which Radau collocation
+    reproduces) violates nothing; the velocity off by 0.1 violates the dynamics; a path bound x <=
+    0.25 is violated by exactly x(1) - 0.25 = 0.25 where the trajectory ends."""
+    def build(bound=None):
+        ocp = OptimalControlProblem("constant_acceleration")
+        ph = ocp.add_phase(1.0, 5, "radau3")
+        x = ph.state("x", initial=0.0, guess=lambda t: 0.5 * t ** 2)
+        v = ph.state("v", initial=0.0, guess=lambda t: t)
+        ph.dynamics({x: v, v: 1.0})
+        if bound is not None:
+            ph.path_constraint(x, upper=bound)
+        ocp.minimize(ph.final(x))
+        return ocp, v
+
+    from ocp import Transcription
+    ocp, _ = build()
+    tr = Transcription(ocp, "MX")
+    assert tr.constraint_violation(tr.initial_guess()) < 1e-12
+    ocp, v = build()
+    ocp.phases[0].set_guess("v", lambda t: t + 0.1)
+    tr = Transcription(ocp, "MX")
+    assert tr.constraint_violation(tr.initial_guess()) > 1e-2
+    ocp, _ = build(bound=0.25)
+    tr = Transcription(ocp, "MX")
+    assert tr.constraint_violation(tr.initial_guess()) == pytest.approx(0.25, rel=1e-9)

@@ -363,7 +363,10 @@ def test_the_model_without_activation_dynamics_steps_in_cadence_from_its_phases(
     """A 2.5 rpm step of the model without activation dynamics from its stored 120 rpm phase
     optimum converges and re-simulates within 0.5 %.  (With the fibre velocity scaled by 5 l_opt/s,
     as for the standard model, such steps stalled at a dual infeasibility of ~6e-6 in v_CE and ran
-    out of 400 iterations; SprintSettings.ce_velocity_scale.)"""
+    out of 400 iterations; SprintSettings.ce_velocity_scale.)  The solved step seeds the next one
+    through its values at its nodes, which satisfy the constraints at the same cadence; its
+    polynomials, evaluated at the phase ends, do not (8.6 at 117.5 rpm: that seed failed six walk
+    steps that converged from the nodes)."""
     import json
     from pathlib import Path
 
@@ -375,3 +378,10 @@ def test_the_model_without_activation_dynamics_steps_in_cadence_from_its_phases(
     sol = prob.solve_on_off_continued(seed, update_order=False)
     assert sol.success, sol.status
     assert sol.resimulate() == pytest.approx(sol.mean_power, rel=5e-3)
+    from ocp import Transcription
+    from problems.sprint import _CycleGuess
+    ocp, guess, _ = prob.continued_problem(sol)
+    tr = Transcription(ocp, "MX")
+    assert tr.constraint_violation(tr.initial_guess(guess)) < 1e-6
+    polynomials = _CycleGuess(sol.solution, ocp.sprint_phase_guess, prob.period)
+    assert tr.constraint_violation(tr.initial_guess(polynomials)) > 1.0
