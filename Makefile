@@ -20,12 +20,16 @@ run: $(STAMP)
 
 # the sprint cadences [rpm] whose points are committed in results/van_soest/points: make run
 # regenerates their tables and figures in seconds from them (--stored-only: a cadence one model
-# lacks is listed as not solved); make sprint-sweep solves missing points (4-25 min each)
-SPRINT_SOLVED := 60:190:10
+# lacks is listed as not solved); make sprint-sweep solves missing points (2-25 min each)
+SPRINT_SOLVED := 60:240:10
 
 # extends the committed power-cadence sweep to 60-240 rpm (resumes; hours on 2 cores, see README)
+# then the better local optimum of the model without activation dynamics: the sweep's 220 ->
+# 225 rpm step jumped to another branch, walked back down from 230 rpm (README)
 sprint-sweep: $(STAMP)
 	$(BIN)/cyclingocp sprint --sweep 60:240:10 --model both --out results/van_soest
+	$(BIN)/cyclingocp sprint --sweep 60:240:10 --model no_activation_dynamics --out results/van_soest \
+		--follow-branch no_activation_dynamics_230rpm
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

@@ -49,6 +49,10 @@ def main(argv=None):
     sp.add_argument("--workers", type=int, default=2, help="parallel processes (default 2)")
     sp.add_argument("--skip-failed", action="store_true",
                     help="keep points stored as failed instead of solving them again (and exit 0 with them)")
+    sp.add_argument("--follow-branch", default=None, metavar="POINT",
+                    help="walk the stored point POINT (e.g. no_activation_dynamics_230rpm) through the other "
+                         "cadences of --sweep, replacing stored points where it gives more power (another "
+                         "local optimum), then rewrite the outputs from the stored points")
     sp.add_argument("--stored-only", action="store_true",
                     help="solve nothing: write the tables and figures from the points stored in <out>/points "
                          "(missing cadences are listed as not solved); implies --skip-failed")
@@ -118,7 +122,15 @@ def main(argv=None):
         except ValueError as exc:
             p.error(str(exc))
         keep = args.skip_failed or args.stored_only
-        summary = run_study(settings, args.out, retry_failed=not keep, solve_missing=not args.stored_only)
+        if args.follow_branch:
+            from .sprint_study import follow_branch
+            try:
+                follow_branch(settings, args.follow_branch, args.out)
+            except ValueError as exc:
+                p.error(str(exc))
+            keep = True  # then the outputs from what is stored
+        summary = run_study(settings, args.out, retry_failed=not keep, solve_missing=not (args.stored_only or
+                                                                                          args.follow_branch))
         if summary["failed_points"]:
             print(f"failed points (status in {args.out}/power_cadence.csv): {', '.join(summary['failed_points'])}")
         if summary.get("not_solved"):

@@ -33,14 +33,25 @@ def _save(fig, ax, path, xlabel=None, ylabel=None):
 def make_figures(results, table, summary, settings, out: Path):
     out = Path(out)
     ok = table[table.success]
-    # power-cadence
+    # power-cadence: points whose re-simulation misses the tolerance as open circles, off the line
     fig, ax = plt.subplots(figsize=(6, 4))
+    tol = 100 * settings.resimulation_tolerance
     for m in settings.models:
         t = ok[ok.model == m].sort_values("cadence_rpm")
         if t.empty:
             continue
-        ax.plot(t.cadence_rpm, t.on_off_power_W, "o-", label=f"on/off, {LABELS[m]}")
-        ax.plot(t.cadence_rpm, t.free_power_W, ":", color=ax.lines[-1].get_color(), label=f"free STIM, {LABELS[m]}")
+        good, bad = t[t.resimulation_ok], t[~t.resimulation_ok]
+        ax.plot(good.cadence_rpm, good.on_off_power_W, "o-", label=f"on/off, {LABELS[m]}")
+        color = ax.lines[-1].get_color()
+        ax.plot(good.cadence_rpm, good.free_power_W, ":", color=color, label=f"free STIM, {LABELS[m]}")
+        if not bad.empty:
+            ax.plot(bad.cadence_rpm, bad.on_off_power_W, "o", mfc="none", color=color,
+                    label=f"on/off, re-simulation off by > {tol:g} %")
+        # the local optima that another branch replaced (sprint_study.follow_branch)
+        other = sorted((r["cadence_rpm"], r["other_branch"]["on_off_power_W"]) for r in results.values()
+                       if r and r.get("model") == m and r.get("success") and r.get("other_branch"))
+        if other:
+            ax.plot(*zip(*other), "x", color=color, alpha=0.6, label=f"on/off, other local optimum, {LABELS[m]}")
         opt = summary["models"][m]
         # a star only for an optimum inside the solved cadences (at an edge it may lie beyond them)
         if opt.get("optimal_cadence_rpm") and not opt.get("optimum_at_sweep_edge"):

@@ -92,6 +92,10 @@ class SprintStudySettings:
     # at 300 iterations): not a bound of smooth on/off, and at 120 rpm it did not converge (~3 min);
     # off in sweeps, the phases' bound is solved for every standard point
     free_stim_after_smooth: bool = False
+    # a point counts for the optimal cadence only if the re-simulation of its on/off angles with
+    # hard switches (scipy, exact model) reproduces its mean power within this fraction (SPEC 5,
+    # issue 4: 0.5 %); others are listed in the summary and drawn as open circles
+    resimulation_tolerance: float = 5e-3
 
     def __post_init__(self):
         unknown = [m for m in self.models if m not in MODELS]
@@ -103,7 +107,7 @@ class SprintStudySettings:
             raise ValueError(f"no_activation_from must be 'neighbour' or 'standard', got {self.no_activation_from!r}.")
         if not (isinstance(self.bound_max_iter, int) and self.bound_max_iter >= 1):
             raise ValueError(f"bound_max_iter must be a whole number >= 1, got {self.bound_max_iter}.")
-        for name in ("cadence_step_rpm", "smooth_cadence_step_rpm"):
+        for name in ("cadence_step_rpm", "smooth_cadence_step_rpm", "resimulation_tolerance"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}.")
 
@@ -247,6 +251,60 @@ def run_study(settings: SprintStudySettings, out="results/van_soest", executor=N
     return summary
 
 
+def follow_branch(settings: SprintStudySettings, start_key, out="results/van_soest", log=print):
+    """Walk the stored point ``start_key`` through the other cadences of ``settings`` of its model,
+    nearest first on each side, each seeded by the last point of this walk.  Continuation keeps a
+    sweep on one local optimum; from a point on another branch this finds where that branch gives
+    more power, compared as re-simulated (exact model, hard switches).  Where it does, its point
+    replaces the stored one (kept, in short, under
+    ``other_branch``); a side ends where the walk fails or gives less power than the stored point.
+    A point this walk wrote before is taken as it is (a killed run resumes).  Returns the keys
+    replaced.  (Without activation dynamics the sweep from 120 rpm stayed on a
+    branch that a walk from 230 rpm beat by 240-460 W at 190-220 rpm.)"""
+    folder = Path(out) / "points"
+    start = load_point(folder, start_key)
+    if not (start and start.get("success")):
+        raise ValueError(f"no solved point {start_key!r} in {folder}: solve it first (cyclingocp sprint --sweep ...).")
+    model, c0 = start["model"], start["cadence_rpm"]
+    replaced = []
+    for side in (sorted(c for c in settings.cadences_rpm if c < c0)[::-1],
+                 sorted(c for c in settings.cadences_rpm if c > c0)):
+        seed = start
+        for c in side:
+            key = point_key(model, c)
+            stored = load_point(folder, key)
+            if stored and stored.get("success") and stored.get("branch_of") == start_key:
+                seed = stored  # walked by an earlier run: resume from it
+                continue
+            args = {"model": model, "cadence_rpm": float(c), "intervals": settings.intervals}
+            r = solve_point(args, seed=seed, study=settings)
+            r["key"] = key
+            better = r.get("success") and (not (stored and stored.get("success"))
+                                           or _exact_power(r) > _exact_power(stored))
+            log(f"  branch of {start_key} at {c:g} rpm: "
+                + (f"{_exact_power(r):.1f} W re-simulated" if r.get("success") else r.get("status", "failed"))
+                + (f" against the stored {_exact_power(stored):.1f} W" if stored and stored.get("success") else "")
+                + (": replaces it" if better else ": branch ends here"))
+            if not better:
+                break
+            if stored and stored.get("success"):
+                r["other_branch"] = {k: stored.get(k) for k in ("cadence_rpm", "on_off_power_W",
+                                                                "resimulated_on_off_power_W", "on_off_deg",
+                                                                "seeded_by", "continuation")}
+            r["branch_of"] = start_key
+            write_point(folder, key, r)
+            replaced.append(key)
+            seed = r
+    return replaced
+
+
+def _exact_power(point):
+    """A point's mean power in the exact model: its on/off angles re-simulated with hard switches
+    (the NLP's own power if there is no re-simulation)."""
+    p = point.get("resimulated_on_off_power_W")
+    return point["on_off_power_W"] if p is None else p
+
+
 def harden_smooth_points(points, folder, study: SprintStudySettings, log=print):
     """Stored points solved with smooth switches solved again with phases (hard switches, exact),
     each seeded by itself (``continue_on_off``'s conversion at its own cadence).  The smooth result
@@ -288,6 +346,8 @@ def hatze_rate_table(point):
     constant 1/m [ms], smooth on/off power [W, two legs]; None if the point has no such steps."""
     if not (point and point.get("success")):
         return None
+    if not any("hatze_m" in st for st in point.get("continuation", [])):
+        point = point.get("other_branch") or {}  # replaced by another branch (follow_branch): its homotopy
     rows = []
     for st in point.get("continuation", []):
         label = str(st.get("hatze_m", ""))
@@ -346,16 +406,24 @@ def write_outputs(results, settings, out: Path, wall_time):
                      "vasti_off_deg": (r.get("on_off_deg") or {}).get("VAS", [None, None])[1],
                      "time_s": r.get("time_s")})
     table = pd.DataFrame(rows).sort_values(["model", "cadence_rpm"])
+    # relative error of the re-simulated power; a solved point outside the tolerance is not trusted
+    err = table.resimulated_on_off_power_W.astype(float) / table.on_off_power_W.astype(float) - 1.0
+    table["resimulation_error"] = err
+    table["resimulation_ok"] = table.success & (err.abs() <= settings.resimulation_tolerance)
     table.to_csv(out / "power_cadence.csv", index=False, float_format="%.6g")
     summary = {"wall_time_s": wall_time, "settings": asdict(settings), "models": {},
                "failed_points": [k for k, r in results.items() if r is not None and not r.get("success")],
-               "power_reported_for": "two legs (single-leg model doubled, as van Soest & Casius)"}
+               "power_reported_for": "two legs (single-leg model doubled, as van Soest & Casius)",
+               "points_failing_resimulation": {
+                   point_key(r.model, r.cadence_rpm): float(r.resimulation_error)
+                   for r in table[table.success & ~table.resimulation_ok].itertuples()},
+               "resimulation_tolerance": settings.resimulation_tolerance}
     from .van_soest_casius import build_model
 
     vmodel = build_model()
     v_opt = ce_velocity_of_max_power(vmodel.muscles, list(vmodel.names).index("VAS"))
     for m in settings.models:
-        ok = table[(table.model == m) & table.success]
+        ok = table[(table.model == m) & table.resimulation_ok]
         if ok.empty:
             summary["models"][m] = {"optimal_cadence_rpm": None}
             continue
@@ -363,10 +431,11 @@ def write_outputs(results, settings, out: Path, wall_time):
         summary["models"][m] = {"optimal_cadence_rpm": float(best.cadence_rpm), "max_power_W": float(best.on_off_power_W),
                                 "free_power_at_optimum_W": (None if pd.isna(best.free_power_W)
                                                             else float(best.free_power_W)),
-                                # a single solved point is its own edge: no optimum in cadence yet
+                                # a single trusted point is its own edge: no optimum in cadence yet
                                 "optimum_at_sweep_edge": bool(best.cadence_rpm in (ok.cadence_rpm.min(),
                                                                                    ok.cadence_rpm.max())),
-                                "cadences_solved": int(len(ok))}
+                                "cadences_solved": int(((table.model == m) & table.success).sum()),
+                                "cadences_trusted": int(len(ok))}
     summary["vasti_ce_velocity_of_max_power_lopt_s"] = v_opt
     r120 = {m: results.get(point_key(m, 120.0)) for m in settings.models}
     for m, r in r120.items():

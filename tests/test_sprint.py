@@ -321,7 +321,8 @@ def test_hatze_rate_homotopy_reaches_the_model_without_activation_dynamics(solve
 
 def test_hatze_rate_table_reads_the_homotopy_steps_of_a_point():
     """The power-vs-m table of a no-activation point: converged steps only, gamma = STIM as m = None
-    with a zero time constant, tau = 1/m in ms; None for a failed point or one without such steps."""
+    with a zero time constant, tau = 1/m in ms; None for a failed point or one without such steps;
+    a point that another branch replaced gives the homotopy of the point it replaced."""
     from problems.sprint_study import hatze_rate_table
 
     steps = [{"hatze_m": "11.25 1/s", "success": True, "mean_power_W": 1296.0},
@@ -337,6 +338,10 @@ def test_hatze_rate_table_reads_the_homotopy_steps_of_a_point():
     assert np.isnan(t.hatze_m_per_s.iloc[-1]) and t.calcium_time_constant_ms.iloc[-1] == 0.0
     assert hatze_rate_table({"success": False, "continuation": steps}) is None
     assert hatze_rate_table({"success": True, "continuation": [{"cadence_rpm": 125.0, "success": True}]}) is None
+    # a point replaced by another branch (sprint_study.follow_branch) keeps the homotopy it replaced
+    walked = {"success": True, "cadence_rpm": 120.0, "continuation": [{"cadence_rpm": 120.0, "from_rpm": 130.0}],
+              "other_branch": {"cadence_rpm": 120.0, "continuation": steps}}
+    assert list(hatze_rate_table(walked).on_off_power_W) == [1296.0, 1442.0, 1500.0, 1501.0]
 
 
 def test_coincident_switch_table_sorts_out_simultaneous_switches_from_held_ones():

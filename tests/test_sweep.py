@@ -189,3 +189,67 @@ def test_no_activation_points_can_always_start_from_the_standard_model():
     assert distance(a, neighbour, "neighbour") < distance(a, same_cadence_standard, "neighbour")
     with pytest.raises(ValueError, match="no_activation_from"):
         SprintStudySettings(no_activation_from="own")
+
+
+def test_a_point_whose_resimulation_misses_the_tolerance_is_not_the_optimum(tmp_path):
+    """The committed 120 rpm point, and a copy at 130 rpm with a higher power that its
+    re-simulation misses by 1 % (and that replaced another local optimum): 130 rpm is listed as
+    failing the re-simulation check, drawn but not the optimum, which stays at 120 rpm."""
+    from pathlib import Path
+
+    from problems.sprint_study import SprintStudySettings, write_outputs
+
+    point = Path(__file__).parent.parent / "results" / "van_soest" / "points" / "standard_120rpm.json"
+    r = json.loads(point.read_text())
+    off = dict(r, cadence_rpm=130.0, on_off_power_W=1.1 * r["on_off_power_W"],
+               resimulated_on_off_power_W=0.99 * 1.1 * r["on_off_power_W"],
+               other_branch={"on_off_power_W": 0.9 * r["on_off_power_W"]})
+    settings = SprintStudySettings(cadences_rpm=(120.0, 130.0), models=("standard",))
+    summary = write_outputs({"standard_120rpm": r, "standard_130rpm": off}, settings, tmp_path, 0.0)
+    assert summary["models"]["standard"]["optimal_cadence_rpm"] == 120.0
+    assert summary["models"]["standard"]["cadences_solved"] == 2
+    assert summary["models"]["standard"]["cadences_trusted"] == 1
+    assert summary["points_failing_resimulation"] == {"standard_130rpm": pytest.approx(-0.01)}
+    import pandas as pd
+    table = pd.read_csv(tmp_path / "power_cadence.csv")
+    assert list(table.resimulation_ok) == [True, False]
+    assert (tmp_path / "power_cadence.png").stat().st_size > 0
+
+
+def test_a_branch_walk_replaces_points_only_where_it_gives_more_power(tmp_path, monkeypatch):
+    """From 130 rpm: 120 (stored, weaker) is replaced and keeps its old power as the other branch,
+    110 (not stored) is added, seeded by the new 120; upwards 140 gives more than stored in the NLP
+    but less re-simulated, so the side ends there and 150 is not tried.  A second run resumes
+    from the points the first one wrote."""
+    from problems import sprint_study
+    from problems.sweep import load_point, write_point
+
+    def point(c, power):
+        return {"success": True, "status": "Solve_Succeeded", "model": "standard", "cadence_rpm": c,
+                "on_off_power_W": power, "on_off_seed": {}}
+
+    (tmp_path / "points").mkdir()
+    write_point(tmp_path / "points", "standard_120rpm", point(120.0, 100.0))
+    write_point(tmp_path / "points", "standard_130rpm", point(130.0, 200.0))
+    write_point(tmp_path / "points", "standard_140rpm", point(140.0, 150.0))
+    walked = []
+
+    def solve(args, seed=None, study=None):
+        walked.append((args["cadence_rpm"], seed["cadence_rpm"]))
+        # at 140 rpm more power in the NLP but less re-simulated: the exact model decides
+        return dict(point(args["cadence_rpm"], {110.0: 90.0, 120.0: 150.0, 140.0: 160.0}[args["cadence_rpm"]]),
+                    resimulated_on_off_power_W={110.0: 90.0, 120.0: 150.0, 140.0: 140.0}[args["cadence_rpm"]])
+
+    monkeypatch.setattr(sprint_study, "solve_point", solve)
+    settings = sprint_study.SprintStudySettings(cadences_rpm=(110.0, 120.0, 130.0, 140.0, 150.0), models=("standard",))
+    replaced = sprint_study.follow_branch(settings, "standard_130rpm", tmp_path, log=lambda *a: None)
+    assert replaced == ["standard_120rpm", "standard_110rpm"]
+    assert walked == [(120.0, 130.0), (110.0, 120.0), (140.0, 130.0)]
+    new = load_point(tmp_path / "points", "standard_120rpm")
+    assert new["on_off_power_W"] == 150.0 and new["other_branch"]["on_off_power_W"] == 100.0
+    assert load_point(tmp_path / "points", "standard_140rpm")["on_off_power_W"] == 150.0
+    walked.clear()
+    sprint_study.follow_branch(settings, "standard_130rpm", tmp_path, log=lambda *a: None)
+    assert walked == [(140.0, 130.0)]
+    with pytest.raises(ValueError, match="standard_160rpm"):
+        sprint_study.follow_branch(settings, "standard_160rpm", tmp_path)
