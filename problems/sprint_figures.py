@@ -18,13 +18,13 @@ def _crank_axis(ax):
     ax.set_xlabel("crank angle [deg] (0 = top dead centre)")
 
 
-def _save(fig, ax, path, xlabel=None, ylabel=None):
+def _save(fig, ax, path, xlabel=None, ylabel=None, legend_loc="best"):
     if xlabel:
         ax.set_xlabel(xlabel)
     if ylabel:
         ax.set_ylabel(ylabel)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=7, loc=legend_loc)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -41,9 +41,10 @@ def make_figures(results, table, summary, settings, out: Path):
         if t.empty:
             continue
         good, bad = t[t.resimulation_ok], t[~t.resimulation_ok]
-        ax.plot(good.cadence_rpm, good.on_off_power_W, "o-", label=f"on/off, {LABELS[m]}")
+        ax.plot(t.cadence_rpm, t.on_off_power_W, "-", lw=1)
         color = ax.lines[-1].get_color()
-        ax.plot(good.cadence_rpm, good.free_power_W, ":", color=color, label=f"free STIM, {LABELS[m]}")
+        ax.plot(good.cadence_rpm, good.on_off_power_W, "o", color=color, label=f"on/off, {LABELS[m]}")
+        ax.plot(t.cadence_rpm, t.free_power_W, ":", color=color, label=f"free STIM, {LABELS[m]}")
         if not bad.empty:
             ax.plot(bad.cadence_rpm, bad.on_off_power_W, "o", mfc="none", color=color,
                     label=f"on/off, re-simulation off by > {tol:g} %")
@@ -56,7 +57,7 @@ def make_figures(results, table, summary, settings, out: Path):
         # a star only for an optimum inside the solved cadences (at an edge it may lie beyond them)
         if opt.get("optimal_cadence_rpm") and not opt.get("optimum_at_sweep_edge"):
             ax.plot(opt["optimal_cadence_rpm"], opt["max_power_W"], "k*", ms=12)
-    _save(fig, ax, out / "power_cadence.png", "cadence [rpm]", "mean crank power, two legs [W]")
+    _save(fig, ax, out / "power_cadence.png", "cadence [rpm]", "mean crank power, two legs [W]", legend_loc="lower right")
     # vasti on/off vs cadence
     fig, ax = plt.subplots(figsize=(6, 4))
     for m in settings.models:
@@ -65,7 +66,8 @@ def make_figures(results, table, summary, settings, out: Path):
             continue
         on = np.unwrap(np.radians(t.vasti_on_deg.astype(float)))
         ax.plot(t.cadence_rpm, np.degrees(on), "o-", label=f"VAS on, {LABELS[m]}")
-        ax.plot(t.cadence_rpm, t.vasti_off_deg, "s--", color=ax.lines[-1].get_color(), label=f"VAS off, {LABELS[m]}")
+        off = np.unwrap(np.radians(t.vasti_off_deg.astype(float)))  # 4 deg at 180 rpm, 359.9 at 190
+        ax.plot(t.cadence_rpm, np.degrees(off), "s--", color=ax.lines[-1].get_color(), label=f"VAS off, {LABELS[m]}")
     _save(fig, ax, out / "vasti_on_off_vs_cadence.png", "cadence [rpm]", "crank angle [deg]")
     # vasti CE velocity at each model's optimal cadence
     fig, ax = plt.subplots(figsize=(6, 4))
