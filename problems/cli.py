@@ -51,7 +51,7 @@ def main(argv=None):
                     help="keep points stored as failed instead of solving them again (and exit 0 with them)")
     sp.add_argument("--follow-branch", default=None, metavar="POINT",
                     help="walk the stored point POINT (e.g. no_activation_dynamics_230rpm) through the other "
-                         "cadences of --sweep, replacing stored points where it gives more power (another "
+                         "cadences of --sweep, replacing stored points where it gives more re-simulated power (another "
                          "local optimum), then rewrite the outputs from the stored points")
     sp.add_argument("--stored-only", action="store_true",
                     help="solve nothing: write the tables and figures from the points stored in <out>/points "

@@ -33,7 +33,7 @@ def _save(fig, ax, path, xlabel=None, ylabel=None, legend_loc="best"):
 def make_figures(results, table, summary, settings, out: Path):
     out = Path(out)
     ok = table[table.success]
-    # power-cadence: points whose re-simulation misses the tolerance as open circles, off the line
+    # power-cadence: points whose re-simulation misses the tolerance as open circles
     fig, ax = plt.subplots(figsize=(6, 4))
     tol = 100 * settings.resimulation_tolerance
     for m in settings.models:

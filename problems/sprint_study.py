@@ -259,8 +259,8 @@ def follow_branch(settings: SprintStudySettings, start_key, out="results/van_soe
     replaces the stored one (kept, in short, under
     ``other_branch``); a side ends where the walk fails or gives less power than the stored point.
     A point this walk wrote before is taken as it is (a killed run resumes).  Returns the keys
-    replaced.  (Without activation dynamics the sweep from 120 rpm stayed on a
-    branch that a walk from 230 rpm beat by 240-460 W at 190-220 rpm.)"""
+    replaced.  (Without activation dynamics the sweep from 120 rpm stayed on a branch that a walk
+    from 230 rpm beat by 40-450 W, re-simulated, at 130-220 rpm.)"""
     folder = Path(out) / "points"
     start = load_point(folder, start_key)
     if not (start and start.get("success")):

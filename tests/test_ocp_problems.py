@@ -355,16 +355,15 @@ def test_constraint_violation_measures_how_consistent_a_guess_is():
         if bound is not None:
             ph.path_constraint(x, upper=bound)
         ocp.minimize(ph.final(x))
-        return ocp, v
+        return ocp
 
     from ocp import Transcription
-    ocp, _ = build()
-    tr = Transcription(ocp, "MX")
+    tr = Transcription(build(), "MX")
     assert tr.constraint_violation(tr.initial_guess()) < 1e-12
-    ocp, v = build()
+    ocp = build()
     ocp.phases[0].set_guess("v", lambda t: t + 0.1)
     tr = Transcription(ocp, "MX")
     assert tr.constraint_violation(tr.initial_guess()) > 1e-2
-    ocp, _ = build(bound=0.25)
+    ocp = build(bound=0.25)
     tr = Transcription(ocp, "MX")
     assert tr.constraint_violation(tr.initial_guess()) == pytest.approx(0.25, rel=1e-9)
