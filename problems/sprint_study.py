@@ -298,6 +298,13 @@ def follow_branch(settings: SprintStudySettings, start_key, out="results/van_soe
     return replaced
 
 
+def _between_trusted(cadence, grid, trusted):
+    """Whether both neighbours of ``cadence`` in the sorted sweep ``grid`` are ``trusted``."""
+    grid = sorted(float(c) for c in grid)
+    i = int(np.argmin(np.abs(np.asarray(grid) - cadence)))
+    return 0 < i < len(grid) - 1 and all(np.any(np.isclose(trusted, grid[j])) for j in (i - 1, i + 1))
+
+
 def _exact_power(point):
     """A point's mean power in the exact model: its on/off angles re-simulated with hard switches
     (the NLP's own power if there is no re-simulation)."""
@@ -431,9 +438,10 @@ def write_outputs(results, settings, out: Path, wall_time):
         summary["models"][m] = {"optimal_cadence_rpm": float(best.cadence_rpm), "max_power_W": float(best.on_off_power_W),
                                 "free_power_at_optimum_W": (None if pd.isna(best.free_power_W)
                                                             else float(best.free_power_W)),
-                                # a single trusted point is its own edge: no optimum in cadence yet
-                                "optimum_at_sweep_edge": bool(best.cadence_rpm in (ok.cadence_rpm.min(),
-                                                                                   ok.cadence_rpm.max())),
+                                # inside only between two trusted neighbours of the sweep's grid (a
+                                # missing, failed or untrusted neighbour may hide more power)
+                                "optimum_at_sweep_edge": not _between_trusted(best.cadence_rpm, settings.cadences_rpm,
+                                                                              ok.cadence_rpm),
                                 "cadences_solved": int(((table.model == m) & table.success).sum()),
                                 "cadences_trusted": int(len(ok))}
     summary["vasti_ce_velocity_of_max_power_lopt_s"] = v_opt

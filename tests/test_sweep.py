@@ -253,3 +253,23 @@ def test_a_branch_walk_replaces_points_only_where_it_gives_more_power(tmp_path, 
     assert walked == [(140.0, 130.0)]
     with pytest.raises(ValueError, match="standard_160rpm"):
         sprint_study.follow_branch(settings, "standard_160rpm", tmp_path)
+
+
+def test_an_optimum_next_to_an_untrusted_point_is_at_the_edge(tmp_path):
+    """Trusted 110, 130, 140 rpm around an untrusted 120 rpm: the best trusted point, 130 rpm, has
+    an untrusted neighbour, so it is flagged as at the edge; with 120 trusted it is inside."""
+    from pathlib import Path
+
+    from problems.sprint_study import SprintStudySettings, write_outputs
+
+    r = json.loads((Path(__file__).parent.parent / "results" / "van_soest" / "points" / "standard_120rpm.json").read_text())
+
+    def at(c, power, error=0.0):
+        return dict(r, cadence_rpm=c, on_off_power_W=power, resimulated_on_off_power_W=power * (1 + error))
+
+    settings = SprintStudySettings(cadences_rpm=(110.0, 120.0, 130.0, 140.0), models=("standard",))
+    for error, edge in ((0.01, True), (0.0, False)):
+        points = {"standard_110rpm": at(110.0, 1000.0), "standard_120rpm": at(120.0, 1100.0, error),
+                  "standard_130rpm": at(130.0, 1200.0), "standard_140rpm": at(140.0, 1150.0)}
+        opt = write_outputs(points, settings, tmp_path, 0.0)["models"]["standard"]
+        assert opt["optimal_cadence_rpm"] == 130.0 and opt["optimum_at_sweep_edge"] is edge
