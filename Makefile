@@ -24,10 +24,14 @@ run: $(STAMP)
 SPRINT_SOLVED := 60:240:10
 
 # extends the committed power-cadence sweep to 60-240 rpm (resumes; hours on 2 cores, see README)
-# then the better local optimum of the model without activation dynamics: the sweep's 220 ->
-# 225 rpm step jumped to another branch, walked back down from 230 rpm (README)
+# then the better local optima: the standard model's 230 rpm point from 200 rpm (its free-STIM
+# walk crosses to another branch at 220 -> 225 rpm), walked down; the model without activation
+# dynamics: the sweep's 220 -> 225 rpm step jumped to another branch, walked back down from 230 rpm
 sprint-sweep: $(STAMP)
-	$(BIN)/cyclingocp sprint --sweep 60:240:10 --model both --out results/van_soest
+	-$(BIN)/cyclingocp sprint --sweep 60:240:10 --model both --out results/van_soest
+	-$(BIN)/cyclingocp sprint --cadence 230 --model standard --seed standard_200rpm --out results/van_soest
+	$(BIN)/cyclingocp sprint --sweep 60:240:10 --model standard --out results/van_soest \
+		--follow-branch standard_230rpm
 	$(BIN)/cyclingocp sprint --sweep 60:240:10 --model no_activation_dynamics --out results/van_soest \
 		--follow-branch no_activation_dynamics_230rpm
 

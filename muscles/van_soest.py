@@ -148,6 +148,15 @@ class VanSoestMuscles:
                            slope_c * (v_neg - v_c))
         return q * (conc + ecc - fisom)
 
+    def force_velocity_branch(self, q, lce_rel, v):
+        """Where v [l_opt/s] lies on the curve of ``ce_force(..., linear_tails=True)``: +1 on the
+        eccentric tail line, -1 on the concentric one, 0 on the hyperbolas (the original model,
+        where the two curves are the same)."""
+        fisom, a_r, b_r, f_asy, c_e = self._hill(q, lce_rel)
+        v_c, _ = self._concentric_tail(fisom, a_r, b_r)
+        v = np.asarray(v, float)
+        return np.where(v > 19.0 * np.asarray(c_e), 1, np.where(v < np.asarray(v_c), -1, 0))
+
     @staticmethod
     def _concentric_tail(fisom, a_r, b_r):
         """Zero-force shortening velocity [l_opt/s] and the hyperbola's slope dF/dv there."""

@@ -53,6 +53,9 @@ def main(argv=None):
                     help="walk the stored point POINT (e.g. no_activation_dynamics_230rpm) through the other "
                          "cadences of --sweep, replacing stored points where it gives more re-simulated power (another "
                          "local optimum), then rewrite the outputs from the stored points")
+    sp.add_argument("--seed", default=None, metavar="POINT",
+                    help="seed every point to solve from the stored point POINT (e.g. standard_200rpm) instead of "
+                         "its nearest solved neighbour")
     sp.add_argument("--stored-only", action="store_true",
                     help="solve nothing: write the tables and figures from the points stored in <out>/points "
                          "(missing cadences are listed as not solved); implies --skip-failed")
@@ -129,8 +132,11 @@ def main(argv=None):
             except ValueError as exc:
                 p.error(str(exc))
             keep = True  # then the outputs from what is stored
-        summary = run_study(settings, args.out, retry_failed=not keep, solve_missing=not (args.stored_only or
-                                                                                          args.follow_branch))
+        try:
+            summary = run_study(settings, args.out, retry_failed=not keep, seed_key=args.seed,
+                                solve_missing=not (args.stored_only or args.follow_branch))
+        except ValueError as exc:
+            p.error(str(exc))
         if summary["failed_points"]:
             print(f"failed points (status in {args.out}/power_cadence.csv): {', '.join(summary['failed_points'])}")
         if summary.get("not_solved"):

@@ -64,8 +64,8 @@ class SprintSettings:
     # build_on_off's ``frozen``); None frees them all
     collapsed_phase_tol: float | None = 1e-4
     max_reach: float = 0.98  # hip-ankle distance / (thigh + shank); active in the 120 rpm free optimum
-    # (lower, upper) bound of the CE velocity [l_opt/s]; None: (-12.5, 25), or (-20, 2000) with the
-    # force-velocity tails (STIM acting on q, or m raised towards it): q jumps at a switch-on, and a
+    # (lower, upper) bound of the CE velocity [l_opt/s]; None: (-12.5, 25) without the force-velocity
+    # tails, (-20, 2000) with them (needed where STIM acts on q): q jumps at a switch-on, and a
     # muscle with a slack SEE then shortens at -b_rel/a_rel = -12.7 l_opt/s at once; a switch-off
     # drops q towards q0 and the stretched SEE recoils through the CE at up to ~1000 l_opt/s
     ce_velocity_bounds: tuple | None = None
@@ -73,9 +73,13 @@ class SprintSettings:
     # dynamics: an off muscle at q0 recoils at up to ~1000 l_opt/s).  With 5 there, the step 120 ->
     # 120.5 rpm stalled at a dual infeasibility of 6e-6 in v_CE (400 iterations); with 50 it converged
     ce_velocity_scale: float | None = None
-    # linear tails of the van Soest force-velocity curve (VanSoestMuscles.ce_force); None: on where
-    # STIM acts on q (no activation dynamics); continue_to_no_activation sets it on every step
-    force_velocity_tails: bool | None = None
+    # linear tails of the van Soest force-velocity curve (VanSoestMuscles.ce_force); None: on only
+    # where STIM acts on q (no activation dynamics).  On for both models: with activation dynamics
+    # no collocation node of the stored optima (60-190 rpm) lies on a tail (SprintSolution.
+    # force_velocity_tail_nodes), so there they change nothing, but IPOPT's iterates reach them: at
+    # 195 rpm the bare hyperbola, flat near its eccentric asymptote, held SOL's v_CE at its
+    # 25 l_opt/s bound for 400 iterations; with the tails the step converged in 61
+    force_velocity_tails: bool | None = True
     # smooth on/off (build_smooth_on_off): crank angle [deg] over which a switch rises 10-90 %; at
     # 120 rpm the Hatze-rate step m x 2 -> x 4 converged with 5 deg and failed with 2.5 (a switch
     # then falls between two collocation nodes, ~2 deg apart, and the power ripples with its angle)
@@ -86,6 +90,11 @@ class SprintSettings:
             raise ValueError(f"cadence must be > 0 rpm, got {self.cadence_rpm}.")
         if self.intervals < 16:
             raise ValueError(f"intervals must be >= 16 (one per on/off phase), got {self.intervals}.")
+
+    @property
+    def linear_tails(self):
+        """Whether the force-velocity curve has its linear tails (``force_velocity_tails`` resolved)."""
+        return not self.activation_dynamics if self.force_velocity_tails is None else bool(self.force_velocity_tails)
 
     @property
     def period(self):
@@ -125,8 +134,7 @@ class IsokineticSprint:
         self.warm_free_solver = IpoptSolver(symbolic="SX", warm_start=True,
                                             **dict(seeded, options={**seeded["options"], **warm}))
         # STIM acting on q directly (q jumps to q0 at a switch-off): both force-velocity tails linear
-        self.linear_tails = (not s.activation_dynamics if s.force_velocity_tails is None
-                             else bool(s.force_velocity_tails))
+        self.linear_tails = s.linear_tails
         self._functions = self._build_functions()
 
     # ------------------------------------------------------------------ model as CasADi Functions
@@ -611,6 +619,17 @@ class IsokineticSprint:
         return self._solve_free_two_stages(guess or self.reference_guess(), intervals)
 
     def _solve_free_two_stages(self, guess, intervals):
+        if self.linear_tails and self.settings.activation_dynamics:
+            # the two stages on the bare hyperbolas, then the tails from there: with the tails from
+            # the reference guess stage 1 took 1893 iterations at 120 rpm (~100 without)
+            bare = IsokineticSprint(replace(self.settings, force_velocity_tails=False), self.model)
+            first = bare._solve_free_two_stages(guess, intervals)
+            if not first.success:
+                return first
+            out = self._solve("free", self.build_free(intervals=intervals), guess=first.solution,
+                              solver=self.seeded_free_solver)
+            out.stages = first.stages + [dict(first.summary(), force_velocity_tails=False)]
+            return out
         # stage 2 as its own NLP: stage 1's NLP with the reserve bounded to zero (no second SX build,
         # 8.6 s at 120 rpm) took 761 iterations instead of 95 and led on/off to 1295.9 W, not 1297.6
         stage1 = self._solve("free", self.build_free(guess, intervals=intervals,
@@ -827,6 +846,56 @@ def continue_on_off(settings: SprintSettings, source, step_rpm=5.0, model=None, 
             step /= 2
         else:
             return prob, sol, steps
+
+
+def continue_free(settings: SprintSettings, source, step_rpm=5.0, model=None, log=None):
+    """Free STIM at ``settings.cadence_rpm`` by continuation in cadence from ``source`` (an on/off
+    StoredOnOff or SprintSolution, or a free-STIM SprintSolution) in steps of at most ``step_rpm``
+    (halved after a failure down to step / 8), each seeded by the last at the same crank angles.
+    Free STIM has no switch order to keep, so it walks where on/off walks stop: from the standard
+    model's 200 rpm on/off, 5 rpm steps to 220 rpm took 33-212 iterations (9-23 s) where the
+    on/off walk failed beyond 202.5 rpm.  Returns (problem, solution, steps)."""
+    if not step_rpm > 0:
+        raise ValueError(f"step_rpm must be > 0, got {step_rpm}.")
+    c, target = source.cadence_rpm, settings.cadence_rpm
+    sol_src, period, stim = source.solution, source.period, _stim_function(source)
+    step, steps = step_rpm, []
+    while True:
+        c_next = target if abs(target - c) <= step + 1e-9 else c + math.copysign(step, target - c)
+        prob = IsokineticSprint(replace(settings, cadence_rpm=float(c_next)), model)
+        r = prob.period / period
+        ocp = prob.build_free(guess={"stim": (lambda f, r: lambda t: f(np.asarray(t, float) / r))(stim, r)})
+        guess = _CycleGuess(sol_src, ([0.0], [prob.period]), prob.period, time_scale=r)
+        sol = prob._solve("free", ocp, guess=guess, solver=prob.seeded_free_solver)
+        steps.append(dict(sol.summary(), cadence_rpm=float(c_next), from_rpm=float(c), formulation_step="free STIM"))
+        if log:
+            log(f"    free STIM {c_next:g} rpm from {c:g}: {sol.status}")
+        if sol.success:
+            c, sol_src, period, stim = c_next, sol.solution, prob.period, _stim_function(sol)
+            if abs(c - target) < 1e-9:
+                return prob, sol, steps
+            step = min(2 * step, step_rpm)
+        elif step / 2 >= step_rpm / 8 - 1e-9:
+            step /= 2
+        else:
+            return prob, sol, steps
+
+
+def _stim_function(source):
+    """STIM [n] as a function of time over ``source``'s cycle (on/off: its pattern per phase; free:
+    its piecewise-constant controls)."""
+    P = source.period
+    if isinstance(source, SprintSolution) and source.kind != "on_off":
+        ts, us = source.stim_samples()
+        return lambda t: np.array([np.interp(np.mod(t, P), ts, u, period=P) for u in us])
+    events = source.solved_events()
+    starts = np.array([e[0] for e in events])
+    patterns = np.asarray(pattern_of_phases(events, 1 + max(i for _, i, _ in events)), float)
+
+    def stim(t):
+        k = np.searchsorted(starts, np.mod(float(t) - starts[0], P) + starts[0], side="right") - 1
+        return patterns[k]
+    return stim
 
 
 def continue_to_no_activation(settings: SprintSettings, source, model=None, log=None, rate_factor=2.0,
@@ -1207,6 +1276,23 @@ class SprintSolution:
             return sort_events([(ang[m][k] / 360.0 * P, i, sign) for i, m in enumerate(names)
                                 for k, sign in ((0, +1), (1, -1))], P)
         return [(ps.start_time, i, sign) for ps, (_, i, sign) in zip(self.solution.phases, self.ocp.sprint_events)]
+
+    def force_velocity_tail_nodes(self):
+        """{muscle: number of collocation nodes whose v_CE lies on a linear tail of the
+        force-velocity curve} (:meth:`VanSoestMuscles.force_velocity_branch`).  All zero: the
+        optimum of the NLP with tails is one of the original hyperbolas too (the curves and their
+        slopes agree at every node).  None without activation dynamics, where the tails are part
+        of the model (STIM acts on q)."""
+        if not self.problem.settings.activation_dynamics:
+            return None
+        mus, hatze = self.problem.model.muscles, self.problem.model.muscles.activation_dynamics
+        counts = np.zeros(self.problem.n, int)
+        for ps in self.solution.phases:
+            t, v = ps.nodes("v_ce")
+            lce = np.atleast_2d(ps.interpolate("lce_rel", t))
+            q = np.asarray(hatze.active_state(hatze.c * np.atleast_2d(ps.interpolate("gamma_rel", t)), lce))
+            counts += (mus.force_velocity_branch(q, lce, v) != 0).sum(axis=1)
+        return dict(zip(self.problem.model.names, counts.tolist()))
 
     def collapsed_phases(self, tol=1e-3):
         """Indices of on/off phases shorter than ``tol`` of the cycle between switches of two

@@ -24,9 +24,12 @@ def _save(fig, ax, path, xlabel=None, ylabel=None, legend_loc="best"):
     if ylabel:
         ax.set_ylabel(ylabel)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, loc=legend_loc)
+    if legend_loc == "outside":  # below the axes: both models' curves fill the plot
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.15), ncol=2)
+    else:
+        ax.legend(fontsize=7, loc=legend_loc)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, dpi=120, bbox_inches="tight" if legend_loc == "outside" else None)
     plt.close(fig)
 
 
@@ -34,7 +37,7 @@ def make_figures(results, table, summary, settings, out: Path):
     out = Path(out)
     ok = table[table.success]
     # power-cadence: points whose re-simulation misses the tolerance as open circles
-    fig, ax = plt.subplots(figsize=(6, 4))
+    fig, ax = plt.subplots(figsize=(6, 5.2))
     tol = 100 * settings.resimulation_tolerance
     for m in settings.models:
         t = ok[ok.model == m].sort_values("cadence_rpm")
@@ -57,7 +60,7 @@ def make_figures(results, table, summary, settings, out: Path):
         # a star only for an optimum inside the solved cadences (at an edge it may lie beyond them)
         if opt.get("optimal_cadence_rpm") and not opt.get("optimum_at_sweep_edge"):
             ax.plot(opt["optimal_cadence_rpm"], opt["max_power_W"], "k*", ms=12)
-    _save(fig, ax, out / "power_cadence.png", "cadence [rpm]", "mean crank power, two legs [W]", legend_loc="lower right")
+    _save(fig, ax, out / "power_cadence.png", "cadence [rpm]", "mean crank power, two legs [W]", legend_loc="outside")
     # vasti on/off vs cadence
     fig, ax = plt.subplots(figsize=(6, 4))
     for m in settings.models:

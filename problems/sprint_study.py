@@ -18,8 +18,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .sprint import (IsokineticSprint, SprintSettings, StoredOnOff, continue_on_off, continue_to_no_activation,
-                     is_smooth)
+from .sprint import (IsokineticSprint, SprintSettings, StoredOnOff, continue_free, continue_on_off,
+                     continue_to_no_activation, is_smooth)
 from .sweep import load_point, run_sweep, write_point
 
 MODELS = {"standard": True, "no_activation_dynamics": False}  # name -> activation dynamics on?
@@ -96,6 +96,9 @@ class SprintStudySettings:
     # hard switches (scipy, exact model) reproduces its mean power within this fraction (SPEC 5,
     # issue 4: 0.5 %); others are listed in the summary and drawn as open circles
     resimulation_tolerance: float = 5e-3
+    # where the on/off walk of a standard point fails: walk free STIM from the seed to the point's
+    # cadence and solve on/off from it (_on_off_by_free_stim)
+    free_stim_route: bool = True
 
     def __post_init__(self):
         unknown = [m for m in self.models if m not in MODELS]
@@ -126,6 +129,25 @@ def distance(a, b, no_activation_from="neighbour"):
     return d + (0.0 if a["model"] == b["model"] else 1e4)
 
 
+def formulation(args):
+    """What a point's answer depends on beyond (model, cadence): its mesh and force-velocity curve.
+    A stored point solved with another is solved again (seeded by itself) when a sweep meets it."""
+    s = SprintSettings(cadence_rpm=args["cadence_rpm"], activation_dynamics=MODELS[args["model"]],
+                       intervals=args["intervals"])
+    return {"intervals": s.intervals, "force_velocity_tails": s.linear_tails}
+
+
+def stored_formulation(point):
+    """The formulation of a stored point; points written before it was recorded (until 2026-12-16)
+    were solved on 60 intervals, with the linear tails only without activation dynamics."""
+    return point.get("formulation") or {"intervals": 60,
+                                         "force_velocity_tails": point["model"] == "no_activation_dynamics"}
+
+
+def is_current(args, point):
+    return stored_formulation(point) == formulation(args)
+
+
 def _log(message):  # from a worker process: progress of the continuation steps
     print(message, flush=True)
 
@@ -135,6 +157,13 @@ def _on_off_from_seed(args, settings, seed, study):
     stored = StoredOnOff.from_dict(seed["on_off_seed"])
     full_budget = settings  # the Hatze-rate steps: 233-379 iterations each at 120 and 150 rpm
     settings = replace(settings, max_iter=study.continuation_max_iter)
+    if seed["model"] == args["model"] and abs(seed["cadence_rpm"] - args["cadence_rpm"]) < 1e-9:
+        # the point itself, solved with another formulation: once again from it, full budget
+        prob = IsokineticSprint(full_budget)
+        sol = prob.solve_on_off_continued(stored, update_order=study.order_update)
+        _log(f"    on/off {args['cadence_rpm']:g} rpm from its own point ({stored_formulation(seed)}): {sol.status}")
+        return prob, sol, [dict(sol.summary(), cadence_rpm=float(args["cadence_rpm"]),
+                                from_rpm=float(args["cadence_rpm"]), from_formulation=stored_formulation(seed))]
     if seed["model"] == args["model"]:
         return continue_on_off(settings, stored, study.cadence_step_rpm, log=_log, update_order=study.order_update,
                                smooth_step_rpm=study.smooth_cadence_step_rpm, hard_switches=study.hard_switches,
@@ -153,6 +182,23 @@ def _on_off_from_seed(args, settings, seed, study):
     return prob, sol, steps + more
 
 
+def _on_off_by_free_stim(settings, seed, study):
+    """After a failed on/off walk: free STIM walked in cadence from the seed's on/off (no switch
+    order to keep), then on/off from that free optimum, its switch order taken from it (SPEC 4.2).
+    At 220 rpm, standard model, from the 200 rpm point: free STIM in 5 rpm steps, then on/off in
+    198 s (835.1 W, re-simulated 835.0 W), where the on/off walk had failed beyond 202.5 rpm."""
+    stored = StoredOnOff.from_dict(seed["on_off_seed"])
+    prob, free, steps = continue_free(replace(settings, max_iter=study.bound_max_iter), stored,
+                                      study.cadence_step_rpm, log=_log)
+    if not free.success:
+        return prob, free, steps
+    prob = IsokineticSprint(settings, prob.model)  # full iteration budget for the on/off solve
+    on_off = prob.solve_on_off(free)
+    _log(f"    on/off {settings.cadence_rpm:g} rpm from its free STIM: {on_off.status}")
+    return prob, on_off, steps + [dict(on_off.summary(), cadence_rpm=float(settings.cadence_rpm),
+                                       from_rpm=float(settings.cadence_rpm), seeded_by="free STIM")]
+
+
 def solve_point(args, seed=None, study: "SprintStudySettings | None" = None):
     """One (model, cadence): a JSON-serialisable dict with powers, on/off angles and trajectories."""
     study = study or SprintStudySettings()
@@ -160,15 +206,22 @@ def solve_point(args, seed=None, study: "SprintStudySettings | None" = None):
     settings = SprintSettings(cadence_rpm=args["cadence_rpm"], activation_dynamics=MODELS[args["model"]],
                               intervals=args["intervals"])
     out = {"model": args["model"], "cadence_rpm": args["cadence_rpm"], "period_s": settings.period,
-           "seeded_by": seed.get("key") if seed else None}
+           "seeded_by": seed.get("key") if seed else None, "formulation": formulation(args)}
+    if seed and seed.get("key") == point_key(args["model"], args["cadence_rpm"]):
+        out["replaces"] = {"formulation": stored_formulation(seed),
+                           **{k: seed.get(k) for k in ("on_off_power_W", "resimulated_on_off_power_W", "free_power_W")}}
     found = None
     if seed is not None and seed.get("success") and "on_off_seed" in seed:
         found = _on_off_from_seed(args, settings, seed, study)
     if found is not None:
         prob, on_off, steps = found
+        route = "continued"
+        if not on_off.success and study.free_stim_route and seed["model"] == args["model"] == "standard":
+            prob, on_off, more = _on_off_by_free_stim(settings, seed, study)
+            steps, route = steps + more, "continued, then from free STIM walked"
         out["continuation"] = steps
         if not on_off.success:
-            out.update(success=False, status=f"on/off (continued from {seed.get('key')}): {on_off.status}",
+            out.update(success=False, status=f"on/off ({route} from {seed.get('key')}): {on_off.status}",
                        time_s=time.perf_counter() - t0)
             return out
     else:
@@ -210,6 +263,8 @@ def solve_point(args, seed=None, study: "SprintStudySettings | None" = None):
         "on_off_seed": StoredOnOff.of(on_off).to_dict(),
         # coincident switches priced to first order: simultaneous, or held together by the order
         "switch_sensitivities": on_off.switch_sensitivities(),
+        # collocation nodes on the force-velocity curve's linear tails (None: part of the model)
+        "force_velocity_tail_nodes": on_off.force_velocity_tail_nodes(),
         "on_off_solve_s": on_off.solve_time,
         "muscles": list(prob.model.names),
     })
@@ -221,10 +276,12 @@ def solve_point(args, seed=None, study: "SprintStudySettings | None" = None):
 
 
 def run_study(settings: SprintStudySettings, out="results/van_soest", executor=None, log=print, retry_failed=True,
-              solve_missing=True):
+              solve_missing=True, seed_key=None):
     """Solve every (model, cadence) not yet in ``<out>/points`` and write the tables and figures.
     ``retry_failed=False`` keeps stored failures; ``solve_missing=False`` solves nothing (outputs
-    from the stored points; the missing ones listed in the summary's ``not_solved``)."""
+    from the stored points; the missing ones listed in the summary's ``not_solved``).  ``seed_key``:
+    a stored solved point (any cadence) that seeds every point to solve instead of its nearest
+    solved neighbour (the standard model's 230 rpm point came from 200 rpm that way)."""
     out = Path(out)
     # the first point to run is the one nearest 120 rpm (solved from the reference guess); the rest
     # follow outwards, each continued from its nearest solved neighbour
@@ -235,10 +292,17 @@ def run_study(settings: SprintStudySettings, out="results/van_soest", executor=N
     t0 = time.perf_counter()
     if solve_missing and settings.hard_switches:
         harden_smooth_points(points, out / "points", settings, log)
+    seeds = None
+    if seed_key is not None:
+        seed = load_point(out / "points", seed_key)
+        if not (seed and seed.get("success")):
+            raise ValueError(f"no solved point {seed_key!r} in {out / 'points'} to seed from: give a stored point's key "
+                             f"(e.g. standard_200rpm).")
+        seeds = {k: seed for k, _ in points}
     if solve_missing:
         results = run_sweep(points, partial(solve_point, study=settings), out / "points", executor=executor,
                             workers=settings.workers, distance=partial(distance, no_activation_from=settings.no_activation_from),
-                            log=log, retry_failed=retry_failed)
+                            log=log, retry_failed=retry_failed, current=is_current, seeds=seeds)
     else:
         results = {k: load_point(out / "points", k) for k, _ in points}
     summary = write_outputs(results, settings, out, time.perf_counter() - t0)

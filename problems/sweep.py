@@ -45,14 +45,18 @@ def write_point(folder, key, data):
     os.replace(tmp, path)
 
 
-def run_sweep(points, solve_point, folder, executor=None, workers=2, distance=None, log=print, retry_failed=True):
+def run_sweep(points, solve_point, folder, executor=None, workers=2, distance=None, log=print, retry_failed=True,
+              current=None, seeds=None):
     """Solve every point not yet solved; returns {key: result dict}.
 
     ``points``: list of (key, args) with a unique string key; ``solve_point(args, seed)`` returns a
     JSON-serialisable dict with at least 'success' (bool) and 'status'; ``seed`` is the result dict of
     the nearest solved point (by ``distance(args_a, args_b)``) or None.  Exceptions inside a point are
     caught and recorded as failures.  ``retry_failed=False`` keeps stored failures as they are
-    (regenerate tables from what is on disk without solving again)."""
+    (regenerate tables from what is on disk without solving again).  ``current(args, result)``:
+    whether a stored solved point still answers its question (e.g. was solved with today's
+    formulation); one that does not is solved again, seeded by its own old result.  ``seeds``:
+    {key: result} seeds to use for those points instead of the nearest solved one."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     if not points:
@@ -61,14 +65,19 @@ def run_sweep(points, solve_point, folder, executor=None, workers=2, distance=No
     if len(set(keys)) != len(keys):
         raise ValueError("sweep point keys must be unique.")
     args_of = dict(points)
-    results = {}
+    results, stale = {}, {}
     for k in keys:
         r = load_point(folder, k)
-        if r is not None and (r.get("success") or not retry_failed):
+        if r is not None and not r.get("success") and r.get("stale_point") and retry_failed:
+            stale[k] = r["stale_point"]  # its re-solve failed before: again from the old point
+        elif r is not None and r.get("success") and current is not None and not current(args_of[k], r):
+            stale[k] = r
+        elif r is not None and (r.get("success") or not retry_failed):
             results[k] = r
     todo = [k for k in keys if k not in results]
-    if results:
-        log(f"resuming: {len(results)} of {len(keys)} points already solved, {len(todo)} to go")
+    if results or stale:
+        log(f"resuming: {len(results)} of {len(keys)} points already solved, {len(todo)} to go"
+            + (f" ({len(stale)} solved before with another formulation, each seeded by itself)" if stale else ""))
     own = executor is None
     pool = executor or ProcessPoolExecutor(max_workers=workers)
     t0 = time.perf_counter()
@@ -78,25 +87,33 @@ def run_sweep(points, solve_point, folder, executor=None, workers=2, distance=No
     def solved():
         return [j for j in results if results[j].get("success")]
 
+    given = {k: r for k, r in (seeds or {}).items() if k in todo and k not in stale}
+    ready = {**given, **stale}  # points whose seed is at hand
+
     def nearest_solved(k):
+        if k in ready:
+            return ready[k]
         if distance is None or not solved():
             return None
         best = min((distance(args_of[k], args_of[j]), j) for j in solved())
         return results[best[1]]
 
-    def order(pending):
+    def order(pending):  # points with their seed at hand first
         if distance is None or not solved():
-            return pending
-        return sorted(pending, key=lambda k: min(distance(args_of[k], args_of[j]) for j in solved()))
+            return sorted(pending, key=lambda k: k not in ready)
+        return sorted(pending, key=lambda k: 0.0 if k in ready else min(distance(args_of[k], args_of[j])
+                                                                         for j in solved()))
 
     try:
         pending = list(todo)
         while pending or running:
             # keep the pool busy, nearest-to-solved first (better seeds)
             # with a distance, the first point (the anchor) runs alone: the others wait for a seed
-            limit = 1 if distance is not None and not solved() else max(workers, 1)
-            while pending and len(running) < limit:
+            while pending:
                 pending = order(pending)
+                anchor = distance is not None and not solved() and pending[0] not in ready
+                if len(running) >= (1 if anchor else max(workers, 1)):
+                    break
                 k = pending.pop(0)
                 running[pool.submit(_guarded, solve_point, args_of[k], nearest_solved(k))] = k
             finished, _ = wait(list(running), return_when=FIRST_COMPLETED)
@@ -104,6 +121,8 @@ def run_sweep(points, solve_point, folder, executor=None, workers=2, distance=No
                 k = running.pop(fut)
                 r = fut.result()
                 r["key"] = k
+                if k in stale and not r.get("success"):  # kept: a re-run seeds from it again
+                    r["stale_point"] = stale[k]
                 write_point(folder, k, r)
                 done_count += 1
                 if r.get("success"):

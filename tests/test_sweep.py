@@ -69,6 +69,53 @@ def test_a_failed_point_never_seeds_a_neighbour(tmp_path):
     assert res["p4"]["seed"] != "p3" and res["p2"]["seed"] != "p3"
 
 
+def test_a_point_of_another_formulation_is_solved_again_from_itself(tmp_path):
+    """current(args, result) False: the stored point is solved again, seeded by its own old result;
+    if that fails, the old result stays in the failure's file and seeds the next attempt."""
+    def versioned(version, fail=()):
+        def solve(args, seed):
+            calls.append((args["x"], None if seed is None else (seed["key"], seed.get("version"))))
+            if args["x"] in fail:
+                return {"success": False, "status": "Maximum_Iterations_Exceeded"}
+            return {"success": True, "status": "ok", "version": version}
+        return solve
+
+    current = lambda args, r: r.get("version") == 2  # noqa: E731
+    dist = lambda a, b: abs(a["x"] - b["x"])  # noqa: E731
+    calls = []
+    with ThreadPoolExecutor(1) as ex:
+        run_sweep(_points(3), versioned(1), tmp_path, executor=ex, workers=1, log=lambda *a: None, distance=dist)
+        calls.clear()
+        res = run_sweep(_points(3), versioned(2, fail=(1.0,)), tmp_path, executor=ex, workers=1,
+                        log=lambda *a: None, distance=dist, current=current)
+        assert sorted(calls) == [(0.0, ("p0", 1)), (1.0, ("p1", 1)), (2.0, ("p2", 1))]
+        assert not res["p1"]["success"] and res["p1"]["stale_point"]["version"] == 1
+        assert res["p0"]["version"] == res["p2"]["version"] == 2
+        calls.clear()
+        res = run_sweep(_points(3), versioned(2), tmp_path, executor=ex, workers=1, log=lambda *a: None,
+                        distance=dist, current=current)
+    assert calls == [(1.0, ("p1", 1))] and res["p1"]["version"] == 2
+
+
+def test_given_seeds_replace_the_nearest_neighbour(tmp_path):
+    """seeds={key: result}: those points start from the given result, not from the nearest solved
+    point; a solved point is still skipped, and a failure keeps no stale_point."""
+    calls = []
+    with ThreadPoolExecutor(1) as ex:
+        run_sweep(_points(3), _counting(calls), tmp_path, executor=ex, workers=1, log=lambda *a: None)
+        far = {"success": True, "status": "ok", "key": "far", "x": 100.0}
+        seen = []
+
+        def solve(args, seed):
+            seen.append((args["x"], seed["key"]))
+            return {"success": True, "status": "ok"}
+
+        res = run_sweep(_points(5), solve, tmp_path, executor=ex, workers=1, log=lambda *a: None,
+                        distance=lambda a, b: abs(a["x"] - b["x"]), seeds={"p3": far, "p4": far, "p0": far})
+    assert sorted(seen) == [(3.0, "far"), (4.0, "far")]  # p0 was solved; p3 (failed before) and p4 new
+    assert "stale_point" not in res["p3"]
+
+
 def test_exception_in_a_point_is_a_failure_not_a_crash(tmp_path):
     def boom(args, seed):
         if args["x"] == 1:
@@ -253,6 +300,37 @@ def test_a_branch_walk_replaces_points_only_where_it_gives_more_power(tmp_path, 
     assert walked == [(140.0, 130.0)]
     with pytest.raises(ValueError, match="standard_160rpm"):
         sprint_study.follow_branch(settings, "standard_160rpm", tmp_path)
+
+
+def test_the_study_solves_a_point_of_another_formulation_again_from_itself(tmp_path, monkeypatch):
+    """A stored standard point without a recorded formulation was solved on the bare hyperbolas
+    (before 2026-12-16): today's standard model has the force-velocity tails, so run_study solves
+    it again, seeded by itself; a point with today's formulation is kept."""
+    from pathlib import Path
+
+    from problems import sprint_study
+    from problems.sweep import write_point
+
+    r = json.loads((Path(__file__).parent.parent / "results" / "van_soest" / "points" / "standard_120rpm.json").read_text())
+    args = {"model": "standard", "cadence_rpm": 130.0, "intervals": 60}
+    assert sprint_study.formulation(args) == {"intervals": 60, "force_velocity_tails": True}
+    legacy = {k: v for k, v in r.items() if k != "formulation"}
+    assert sprint_study.stored_formulation(legacy)["force_velocity_tails"] is False
+    assert not sprint_study.is_current(args, dict(legacy, cadence_rpm=130.0))
+    assert not sprint_study.is_current(dict(args, intervals=120), dict(r, formulation=sprint_study.formulation(args)))
+    (tmp_path / "points").mkdir()
+    write_point(tmp_path / "points", "standard_120rpm", dict(r, formulation=sprint_study.formulation(args)))
+    write_point(tmp_path / "points", "standard_130rpm", dict(legacy, cadence_rpm=130.0, key="standard_130rpm"))
+    seeds = []
+
+    def solve(args, seed=None, study=None):
+        seeds.append((args["cadence_rpm"], seed["key"]))
+        return dict(r, cadence_rpm=args["cadence_rpm"], formulation=sprint_study.formulation(args))
+
+    monkeypatch.setattr(sprint_study, "solve_point", solve)
+    settings = sprint_study.SprintStudySettings(cadences_rpm=(120.0, 130.0), models=("standard",), workers=1)
+    sprint_study.run_study(settings, tmp_path, executor=ThreadPoolExecutor(1), log=lambda *a: None)
+    assert seeds == [(130.0, "standard_130rpm")]
 
 
 def test_an_optimum_next_to_an_untrusted_point_is_at_the_edge(tmp_path):

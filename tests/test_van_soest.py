@@ -110,3 +110,16 @@ def test_linear_tails_are_one_curve_with_their_inverse(q, lce):
     # inside the joins the curve is the bare one
     inner = np.linspace(-b_r * fisom / a_r * 0.999, 19.0 * c_e * 0.999, 50)
     np.testing.assert_allclose(MUS.ce_force(q, lce, inner, linear_tails=True), MUS.ce_force(q, lce, inner), rtol=1e-12)
+
+
+@pytest.mark.parametrize("q,lce", [(1.0, 1.0), (0.005, 1.2), (0.4, 1.3)])
+def test_force_velocity_branch_marks_where_the_tails_differ_from_the_hyperbolas(q, lce):
+    """force_velocity_branch is 0 exactly where ce_force with and without tails agree (the check
+    that a solution of the sprint NLP, which uses the tails, is one of the original model)."""
+    v = np.unique(np.concatenate([np.linspace(-20, 3, 700), np.geomspace(3, 500, 200)]))
+    branch = MUS.force_velocity_branch(q, lce, v)
+    with_tails, bare = MUS.ce_force(q, lce, v, linear_tails=True), MUS.ce_force(q, lce, v)
+    same = np.isclose(with_tails, bare, rtol=1e-12, atol=1e-14)
+    assert np.array_equal(branch == 0, same)
+    assert {-1, 0, 1} <= set(branch.tolist())  # the grid reaches both tails
+    assert np.all(v[branch == 1] > 0) and np.all(v[branch == -1] < 0)
