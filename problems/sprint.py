@@ -73,12 +73,12 @@ class SprintSettings:
     # dynamics: an off muscle at q0 recoils at up to ~1000 l_opt/s).  With 5 there, the step 120 ->
     # 120.5 rpm stalled at a dual infeasibility of 6e-6 in v_CE (400 iterations); with 50 it converged
     ce_velocity_scale: float | None = None
-    # linear tails of the van Soest force-velocity curve (VanSoestMuscles.ce_force); None: on only
-    # where STIM acts on q (no activation dynamics).  On for both models: with activation dynamics
-    # no collocation node of the stored optima (60-190 rpm) lies on a tail (SprintSolution.
-    # force_velocity_tail_nodes), so there they change nothing, but IPOPT's iterates reach them: at
-    # 195 rpm the bare hyperbola, flat near its eccentric asymptote, held SOL's v_CE at its
-    # 25 l_opt/s bound for 400 iterations; with the tails the step converged in 61
+    # linear tails of the van Soest force-velocity curve (VanSoestMuscles.ce_force; SPEC 3: the
+    # eccentric branch is "continued linearly"); None: on only where STIM acts on q.  On for both
+    # models: the re-simulation's explicit model always had the eccentric line, and without it in
+    # the NLP IPOPT's iterates ran SOL's v_CE into its 25 l_opt/s bound on the flat hyperbola at
+    # 193-195 rpm (400 iterations; with the tails 61).  340-530 of the 1440 v_CE nodes of each
+    # standard optimum lie on a tail (inactive muscles stretched fast; force_velocity_tail_nodes)
     force_velocity_tails: bool | None = True
     # smooth on/off (build_smooth_on_off): crank angle [deg] over which a switch rises 10-90 %; at
     # 120 rpm the Hatze-rate step m x 2 -> x 4 converged with 5 deg and failed with 2.5 (a switch
