@@ -889,13 +889,9 @@ def _stim_function(source):
         ts, us = source.stim_samples()
         return lambda t: np.array([np.interp(np.mod(t, P), ts, u, period=P) for u in us])
     events = source.solved_events()
-    starts = np.array([e[0] for e in events])
-    patterns = np.asarray(pattern_of_phases(events, 1 + max(i for _, i, _ in events)), float)
-
-    def stim(t):
-        k = np.searchsorted(starts, np.mod(float(t) - starts[0], P) + starts[0], side="right") - 1
-        return patterns[k]
-    return stim
+    angles = angles_of_events(events, P, range(1 + max(i for _, i, _ in events)))
+    on = [(a / 360.0 * P, b / 360.0 * P) for a, b in angles.values()]
+    return lambda t: np.array([_on(t, a, b, P) for a, b in on])  # as IsokineticSprint._stim_of
 
 
 def continue_to_no_activation(settings: SprintSettings, source, model=None, log=None, rate_factor=2.0,
