@@ -9,7 +9,9 @@ posture), so the search, like the collocation, starts from the first-guess patte
 ``GUESS_PATTERN_DEG``: the population is that pattern plus normal perturbations (sd ``--spread-deg``)
 within +-90 deg of it.  Collocation: ``IsokineticSprint.solve()`` from a cold start (free STIM, on/off, bound).
 Both optima are then evaluated by the same forward simulation (5 revolutions) so that the powers
-compare like with like.
+compare like with like.  Also timed: one new cadence (125 rpm) continued from the committed 120 rpm
+point, bound and re-simulation included (``one_new_cadence``: what ``cyclingocp sprint --cadence
+125`` does next to the stored sweep).
 
 Writes results/benchmarks/sprint_120.json and .png.  Run: .venv/bin/python benchmarks/sprint_120.py
 (about 5 min of collocation plus the baseline budget, 10 min by default).
@@ -83,6 +85,24 @@ def plot(result, path):
     plt.close(fig)
 
 
+def one_new_cadence(cadence_rpm=125.0, stored=Path("results/van_soest/points/standard_120rpm.json")):
+    """What ``cyclingocp sprint --cadence 125`` does beside the committed sweep: the point continued
+    from its nearest stored neighbour (120 rpm), with its free-STIM bound and re-simulation."""
+    from problems.sprint_study import solve_point
+
+    t = time.perf_counter()
+    r = solve_point({"model": "standard", "cadence_rpm": cadence_rpm, "intervals": 60},
+                    seed=dict(json.loads(stored.read_text()), key=stored.stem))
+    if not r.get("success"):
+        raise SystemExit(f"{cadence_rpm:g} rpm from {stored.name} failed: {r.get('status')}")
+    steps = r.get("continuation", [])
+    return {"cadence_rpm": cadence_rpm, "seeded_by": stored.stem, "time_s": time.perf_counter() - t,
+            "on_off_s": sum(st.get("build_and_solve_time_s", 0.0) for st in steps),
+            "continuation_steps": len(steps), "iterations": sum(st.get("iterations", 0) for st in steps),
+            "free_bound_s": r.get("free_bound_solve_s"), "on_off_power_W": r["on_off_power_W"],
+            "resimulated_on_off_power_W": r["resimulated_on_off_power_W"], "free_power_W": r["free_power_W"]}
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--out", default="results/benchmarks/sprint_120.json")
@@ -111,6 +131,9 @@ def main(argv=None):
     colloc = {"time_s": t_colloc, "stages_s": stages_s, "on_off_power_W": on_off.mean_power_legs,
               "free_bound_power_W": res["free"].mean_power_legs, "on_off_deg": on_off.on_off_angles()}
     print(f"collocation: {t_colloc:.0f} s, on/off {colloc['on_off_power_W']:.1f} W", flush=True)
+    continued = one_new_cadence()
+    print(f"125 rpm continued from the stored 120 rpm point: {continued['time_s']:.0f} s, "
+          f"{continued['on_off_power_W']:.1f} W", flush=True)
 
     prob = _problem()
     names = prob.model.names
@@ -150,6 +173,7 @@ def main(argv=None):
                      "cycles_per_evaluation": args.cycles, "popsize": args.popsize, "seed": args.seed,
                      "best_power_W_search": float(-de.fun), "forward_power_W": base_power, "on_off_deg": best,
                      "history": history},
+        "one_new_cadence_continued": continued,
         "forward_check_cycles": check_cycles,
         "ratio_time_baseline_over_collocation": t_base / t_colloc,
         "power_baseline_over_collocation": base_power / colloc_forward,

@@ -299,13 +299,26 @@ def run_study(settings: SprintStudySettings, out="results/van_soest", executor=N
             raise ValueError(f"no solved point {seed_key!r} in {out / 'points'} to seed from: give a stored point's key "
                              f"(e.g. standard_200rpm).")
         seeds = {k: seed for k, _ in points}
+    own = dict(points)
+    stored = stored_points(out / "points", settings.intervals)  # this formulation's, from earlier runs
     if solve_missing:
+        # stored points outside this run seed it too: one new cadence continues from its stored
+        # neighbour instead of a cold start
+        neighbours = {k: (a, r) for k, (a, r) in stored.items() if k not in own}
         results = run_sweep(points, partial(solve_point, study=settings), out / "points", executor=executor,
                             workers=settings.workers, distance=partial(distance, no_activation_from=settings.no_activation_from),
-                            log=log, retry_failed=retry_failed, current=is_current, seeds=seeds)
+                            log=log, retry_failed=retry_failed, current=is_current, seeds=seeds, neighbours=neighbours)
     else:
         results = {k: load_point(out / "points", k) for k, _ in points}
-    summary = write_outputs(results, settings, out, time.perf_counter() - t0)
+    # the tables cover every stored point of this formulation, not only this run's (a one-cadence
+    # run used to overwrite the sweep's table with its single row)
+    table_points = {**{k: r for k, (_, r) in stored.items() if k not in own}, **results}
+    shown = [r for r in table_points.values() if r is not None]
+    covered = replace(settings, models=tuple(m for m in MODELS if m in settings.models or any(
+                          r.get("model") == m for r in shown)),
+                      cadences_rpm=tuple(sorted({float(c) for c in settings.cadences_rpm}
+                                                | {float(r["cadence_rpm"]) for r in shown})))
+    summary = write_outputs(table_points, covered, out, time.perf_counter() - t0)
     summary["not_solved"] = [k for k, r in results.items() if r is None]
     if summary["not_solved"]:  # also on disk: a reader of summary.json sees the gaps
         (out / "summary.json").write_text(json.dumps(summary, indent=1))
@@ -313,6 +326,20 @@ def run_study(settings: SprintStudySettings, out="results/van_soest", executor=N
                                        + (" (at the edge of the solved cadences)" if v["optimum_at_sweep_edge"] else "")
                                        for m, v in summary["models"].items() if v.get("optimal_cadence_rpm")))
     return summary
+
+
+def stored_points(folder, intervals):
+    """{key: (args, point)} of every point stored in ``folder`` whose formulation is that of a
+    study on ``intervals`` mesh intervals (solved or failed; other formulations left out)."""
+    found = {}
+    for f in sorted(Path(folder).glob("*.json")):
+        r = load_point(folder, f.stem)
+        if not r or r.get("model") not in MODELS or r.get("cadence_rpm") is None:
+            continue
+        args = {"model": r["model"], "cadence_rpm": float(r["cadence_rpm"]), "intervals": intervals}
+        if is_current(args, r):
+            found[f.stem] = (args, r)
+    return found
 
 
 def follow_branch(settings: SprintStudySettings, start_key, out="results/van_soest", log=print):

@@ -46,7 +46,7 @@ def write_point(folder, key, data):
 
 
 def run_sweep(points, solve_point, folder, executor=None, workers=2, distance=None, log=print, retry_failed=True,
-              current=None, seeds=None):
+              current=None, seeds=None, neighbours=None):
     """Solve every point not yet solved; returns {key: result dict}.
 
     ``points``: list of (key, args) with a unique string key; ``solve_point(args, seed)`` returns a
@@ -56,7 +56,9 @@ def run_sweep(points, solve_point, folder, executor=None, workers=2, distance=No
     (regenerate tables from what is on disk without solving again).  ``current(args, result)``:
     whether a stored solved point still answers its question (e.g. was solved with today's
     formulation); one that does not is solved again, seeded by its own old result.  ``seeds``:
-    {key: result} seeds to use for those points instead of the nearest solved one."""
+    {key: result} seeds to use for those points instead of the nearest solved one.  ``neighbours``:
+    {key: (args, result)} solved points outside the sweep (stored by earlier runs), seed
+    candidates like the sweep's own solved points; with ``distance`` they remove the anchor."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     if not points:
@@ -84,8 +86,14 @@ def run_sweep(points, solve_point, folder, executor=None, workers=2, distance=No
     running = {}
     done_count = len(results)
 
+    outside = {k: v for k, v in (neighbours or {}).items() if k not in args_of and v[1].get("success")}
+    args_of_seed = {**{k: a for k, (a, _) in outside.items()}, **args_of}
+
     def solved():
-        return [j for j in results if results[j].get("success")]
+        return [j for j in results if results[j].get("success")] + list(outside)
+
+    def result_of(j):
+        return results[j] if j in results else outside[j][1]
 
     given = {k: r for k, r in (seeds or {}).items() if k in todo and k not in stale}
     ready = {**given, **stale}  # points whose seed is at hand
@@ -95,13 +103,13 @@ def run_sweep(points, solve_point, folder, executor=None, workers=2, distance=No
             return ready[k]
         if distance is None or not solved():
             return None
-        best = min((distance(args_of[k], args_of[j]), j) for j in solved())
-        return results[best[1]]
+        best = min((distance(args_of[k], args_of_seed[j]), j) for j in solved())
+        return result_of(best[1])
 
     def order(pending):  # points with their seed at hand first
         if distance is None or not solved():
             return sorted(pending, key=lambda k: k not in ready)
-        return sorted(pending, key=lambda k: 0.0 if k in ready else min(distance(args_of[k], args_of[j])
+        return sorted(pending, key=lambda k: 0.0 if k in ready else min(distance(args_of[k], args_of_seed[j])
                                                                          for j in solved()))
 
     try:

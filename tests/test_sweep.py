@@ -351,3 +351,51 @@ def test_an_optimum_next_to_an_untrusted_point_is_at_the_edge(tmp_path):
                   "standard_130rpm": at(130.0, 1200.0), "standard_140rpm": at(140.0, 1150.0)}
         opt = write_outputs(points, settings, tmp_path, 0.0)["models"]["standard"]
         assert opt["optimal_cadence_rpm"] == 130.0 and opt["optimum_at_sweep_edge"] is edge
+
+
+def test_stored_points_outside_the_sweep_seed_it(tmp_path):
+    """neighbours={key: (args, result)}: a stored point outside the sweep seeds its nearest point
+    (no anchor solved cold); a failed neighbour seeds nothing."""
+    seen = []
+
+    def solve(args, seed):
+        seen.append((args["x"], None if seed is None else seed["key"]))
+        return {"success": True, "status": "ok"}
+
+    outside = {"q10": ({"x": 10.0}, {"success": True, "status": "ok", "key": "q10"}),
+               "q3": ({"x": 3.0}, {"success": False, "status": "Infeasible", "key": "q3"})}
+    with ThreadPoolExecutor(1) as ex:
+        run_sweep([("p9", {"x": 9.0}), ("p8", {"x": 8.0}), ("p2", {"x": 2.0})], solve, tmp_path, executor=ex,
+                  workers=1, log=lambda *a: None, distance=lambda a, b: abs(a["x"] - b["x"]), neighbours=outside)
+    assert seen == [(9.0, "q10"), (8.0, "p9"), (2.0, "p8")]
+
+
+def test_a_one_cadence_run_keeps_the_stored_sweep_in_the_tables(tmp_path, monkeypatch):
+    """run_study on one new cadence: it is seeded by its nearest stored point, and power_cadence.csv
+    lists it with every stored point of the same formulation (one of another mesh is left out)."""
+    from pathlib import Path
+
+    import pandas as pd
+
+    from problems import sprint_study
+    from problems.sweep import write_point
+
+    r = json.loads((Path(__file__).parent.parent / "results" / "van_soest" / "points" / "standard_120rpm.json").read_text())
+    f60 = sprint_study.formulation({"model": "standard", "cadence_rpm": 120.0, "intervals": 60})
+    (tmp_path / "points").mkdir()
+    for c, form in ((110.0, f60), (120.0, f60), (140.0, dict(f60, intervals=120))):
+        write_point(tmp_path / "points", f"standard_{c:g}rpm", dict(r, cadence_rpm=c, formulation=form,
+                                                                 key=f"standard_{c:g}rpm"))
+    seeds = []
+
+    def solve(args, seed=None, study=None):
+        seeds.append((args["cadence_rpm"], seed["key"]))
+        return dict(r, cadence_rpm=args["cadence_rpm"], formulation=sprint_study.formulation(args), on_off_power_W=1.0)
+
+    monkeypatch.setattr(sprint_study, "solve_point", solve)
+    settings = sprint_study.SprintStudySettings(cadences_rpm=(125.0,), models=("standard",), workers=1)
+    summary = sprint_study.run_study(settings, tmp_path, executor=ThreadPoolExecutor(1), log=lambda *a: None)
+    assert seeds == [(125.0, "standard_120rpm")]
+    table = pd.read_csv(tmp_path / "power_cadence.csv")
+    assert table.cadence_rpm.tolist() == [110.0, 120.0, 125.0]
+    assert summary["models"]["standard"]["cadences_solved"] == 3
