@@ -324,6 +324,9 @@ def run_study(settings: SprintStudySettings, out="results/van_soest", executor=N
         (out / "summary.json").write_text(json.dumps(summary, indent=1))
     log(f"wrote {out}/: " + "; ".join(f"{m}: best {v['optimal_cadence_rpm']:g} rpm, {v['max_power_W']:.0f} W"
                                        + (" (at the edge of the solved cadences)" if v["optimum_at_sweep_edge"] else "")
+                                       + (f", best re-simulated {v['best_resimulated_cadence_rpm']:g} rpm, "
+                                          f"{v['best_resimulated_power_W']:.0f} W"
+                                          if v.get("best_resimulated_cadence_rpm") != v["optimal_cadence_rpm"] else "")
                                        for m, v in summary["models"].items() if v.get("optimal_cadence_rpm")))
     return summary
 
@@ -522,8 +525,18 @@ def write_outputs(results, settings, out: Path, wall_time):
     v_opt = ce_velocity_of_max_power(vmodel.muscles, list(vmodel.names).index("VAS"))
     for m in settings.models:
         ok = table[(table.model == m) & table.resimulation_ok]
+        exact = table[(table.model == m) & table.success & table.resimulated_on_off_power_W.notna()]
+        # each re-simulated power is the exact model's power for one feasible on/off pattern: a
+        # lower bound of that cadence's optimum, trusted or not
+        best_exact = {} if exact.empty else {
+            "best_resimulated_cadence_rpm": float(exact.loc[exact.resimulated_on_off_power_W.astype(float).idxmax()]
+                                                  .cadence_rpm),
+            "best_resimulated_power_W": float(exact.resimulated_on_off_power_W.astype(float).max())}
+        if best_exact:
+            best_exact["best_resimulated_at_sweep_edge"] = not _between_trusted(
+                best_exact["best_resimulated_cadence_rpm"], settings.cadences_rpm, exact.cadence_rpm)
         if ok.empty:
-            summary["models"][m] = {"optimal_cadence_rpm": None}
+            summary["models"][m] = {"optimal_cadence_rpm": None, **best_exact}
             continue
         best = ok.loc[ok.on_off_power_W.idxmax()]
         summary["models"][m] = {"optimal_cadence_rpm": float(best.cadence_rpm), "max_power_W": float(best.on_off_power_W),
@@ -534,7 +547,7 @@ def write_outputs(results, settings, out: Path, wall_time):
                                 "optimum_at_sweep_edge": not _between_trusted(best.cadence_rpm, settings.cadences_rpm,
                                                                               ok.cadence_rpm),
                                 "cadences_solved": int(((table.model == m) & table.success).sum()),
-                                "cadences_trusted": int(len(ok))}
+                                "cadences_trusted": int(len(ok)), **best_exact}
     summary["vasti_ce_velocity_of_max_power_lopt_s"] = v_opt
     r120 = {m: results.get(point_key(m, 120.0)) for m in settings.models}
     for m, r in r120.items():

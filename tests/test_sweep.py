@@ -399,3 +399,27 @@ def test_a_one_cadence_run_keeps_the_stored_sweep_in_the_tables(tmp_path, monkey
     table = pd.read_csv(tmp_path / "power_cadence.csv")
     assert table.cadence_rpm.tolist() == [110.0, 120.0, 125.0]
     assert summary["models"]["standard"]["cadences_solved"] == 3
+
+
+def test_the_best_resimulated_power_counts_untrusted_points(tmp_path):
+    """best_resimulated_*: the highest re-simulated power over every solved point (a lower bound of
+    the exact model's optimum there), untrusted ones included; at the grid's end it is at the edge."""
+    from pathlib import Path
+
+    from problems.sprint_study import SprintStudySettings, write_outputs
+
+    r = json.loads((Path(__file__).parent.parent / "results" / "van_soest" / "points" / "standard_120rpm.json").read_text())
+
+    def at(c, power, resim):
+        return dict(r, cadence_rpm=c, on_off_power_W=power, resimulated_on_off_power_W=resim)
+
+    settings = SprintStudySettings(cadences_rpm=(110.0, 120.0, 130.0), models=("standard",))
+    points = {"standard_110rpm": at(110.0, 1000.0, 1000.0), "standard_120rpm": at(120.0, 1100.0, 1099.0),
+              "standard_130rpm": at(130.0, 1300.0, 1200.0)}  # 130: 7.7 % off, untrusted
+    opt = write_outputs(points, settings, tmp_path, 0.0)["models"]["standard"]
+    assert opt["optimal_cadence_rpm"] == 120.0 and opt["optimum_at_sweep_edge"] is True
+    assert opt["best_resimulated_cadence_rpm"] == 130.0 and opt["best_resimulated_power_W"] == 1200.0
+    assert opt["best_resimulated_at_sweep_edge"] is True
+    points["standard_130rpm"] = at(130.0, 1050.0, 1050.0)
+    opt = write_outputs(points, settings, tmp_path, 0.0)["models"]["standard"]
+    assert opt["best_resimulated_cadence_rpm"] == 120.0 and opt["best_resimulated_at_sweep_edge"] is False
