@@ -85,9 +85,9 @@ class SprintSettings:
     # then falls between two collocation nodes, ~2 deg apart, and the power ripples with its angle)
     smooth_rise_deg: float = 5.0
     # initial barrier of the free-STIM bound, which starts at the on/off optimum (bang-bang STIM on
-    # its bounds); iterations with 1e-5 -> 1e-6, same bound within 3 mW: 164 -> 56 at 120 rpm (cold
-    # path), 319 -> 305 (80 rpm), 78 -> 39 (160), 111 -> 111 (200), 23 -> 30 (240);
-    # without activation dynamics 561 -> 589 (100 rpm)
+    # its bounds); iterations with 1e-5 -> 1e-6, same bound within 3 mW: 83 -> 62 at 120 rpm (cold
+    # path; 164 -> 56 from a lifted-times on/off), 319 -> 305 (80 rpm), 78 -> 39 (160), 111 -> 111
+    # (200), 23 -> 30 (240); without activation dynamics 561 -> 589 (100 rpm)
     bound_mu_init: float = 1e-6
 
     def __post_init__(self):
@@ -370,7 +370,7 @@ class IsokineticSprint:
         events = [(t * r, i, sign) for t, i, sign in smooth.solved_events()]
         declared = self.simulated_guess(on_off_angles_of(smooth, self.model.names), _foot_motion_of(smooth, r))
         ocp = self.build_on_off(events, guess=declared)
-        ocp.lift_phase_times = False  # a rough start: chained times, as measured (lifted untried here)
+        ocp.lift_phase_times = False  # a rough start, as in solve_on_off
         return self._solve("on_off", ocp, solver=self.seeded_solver)
 
     def _phase_durations_guess(self, events):
@@ -626,19 +626,25 @@ class IsokineticSprint:
         return self._solve_free_two_stages(guess or self.reference_guess(), intervals)
 
     def _solve_free_two_stages(self, guess, intervals):
-        # stage 1 on the bare hyperbolas (from the reference guess with the tails it took 1893
-        # iterations at 120 rpm, ~300 without); stage 2 adds the tails as it drops the reserve
-        first = self
         if self.linear_tails and self.settings.activation_dynamics:
-            first = IsokineticSprint(replace(self.settings, force_velocity_tails=False), self.model)
+            # the two stages on the bare hyperbolas, then the tails from there: with the tails from
+            # the reference guess stage 1 took 1893 iterations at 120 rpm (~100 without)
+            bare = IsokineticSprint(replace(self.settings, force_velocity_tails=False), self.model)
+            first = bare._solve_free_two_stages(guess, intervals)
+            if not first.success:
+                return first
+            out = self._solve("free", self.build_free(intervals=intervals), guess=first.solution,
+                              solver=self.seeded_free_solver)
+            out.stages = first.stages + [dict(first.summary(), force_velocity_tails=False)]
+            return out
         # stage 2 as its own NLP: stage 1's NLP with the reserve bounded to zero (no second SX build,
         # 8.6 s at 120 rpm) took 761 iterations instead of 95 and led on/off to 1295.9 W, not 1297.6
-        stage1 = first._solve("free", first.build_free(guess, intervals=intervals,
-                                                       reserve_weight=self.settings.reserve_weight))
+        stage1 = self._solve("free", self.build_free(guess, intervals=intervals,
+                                                     reserve_weight=self.settings.reserve_weight))
         if not stage1.success:
             return stage1
         out = self._solve("free", self.build_free(intervals=intervals), guess=stage1.solution)
-        out.stages = [dict(stage1.summary(), force_velocity_tails=first.linear_tails)]
+        out.stages = [stage1.summary()]
         return out
 
     def with_hatze_rate(self, m):
@@ -683,10 +689,10 @@ class IsokineticSprint:
         """On/off seeded by the free-STIM optimum; collapsed phases trigger an order update."""
         events = self.events_from_free(free)
         ocp = self.build_on_off(events, intervals=intervals)
-        # lifted phase start times (sparse Hessian): at 120 rpm, from the free optimum with the tails,
-        # 112 iterations in 22 s where the chained times took 115 in 38 s; the order update then
-        # reaches the same optimum (1296.469 W).  (From the bare-hyperbola free optimum of before
-        # 2026-12-17 the lifted times did not converge in 2000 iterations.)
+        # from this rough start (phases widened to 1 % of the cycle) lifted phase start times did not
+        # converge in 2000 iterations at 120 rpm, where the chained times converge in 112; continued
+        # problems, which start near an optimum, keep the lifting (120 -> 125 rpm: 51 vs 84 iterations)
+        ocp.lift_phase_times = False
         best = self._solve("on_off", ocp, guess=_CycleGuess(free.solution, ocp.sprint_phase_guess, self.period),
                            solver=self.seeded_solver)
         return self._update_order(best)
