@@ -308,8 +308,8 @@ def run_study(settings: SprintStudySettings, out="results/van_soest", executor=N
         results = run_sweep(points, partial(solve_point, study=settings), out / "points", executor=executor,
                             workers=settings.workers, distance=partial(distance, no_activation_from=settings.no_activation_from),
                             log=log, retry_failed=retry_failed, current=is_current, seeds=seeds, neighbours=neighbours)
-    else:
-        results = {k: load_point(out / "points", k) for k, _ in points}
+    else:  # already read by stored_points where of this formulation
+        results = {k: stored[k][1] if k in stored else load_point(out / "points", k) for k, _ in points}
     # the tables cover every stored point of this formulation, not only this run's (a one-cadence
     # run used to overwrite the sweep's table with its single row)
     table_points = {**{k: r for k, (_, r) in stored.items() if k not in own}, **results}
