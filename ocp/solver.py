@@ -7,6 +7,7 @@ import time
 import casadi as ca
 import numpy as np
 
+from .hessian import NodeAssembly
 from .solution import Solution
 from .transcription import Transcription
 
@@ -19,13 +20,20 @@ class IpoptSolver:
     function calls: cheap to build, slower to evaluate (optionally ``expand``-ed to SX by nlpsol);
     ``'SX'`` builds one SX graph: fast to evaluate, costlier to build when free phase times
     couple all nodes (work loop, 60 intervals: on/off build 1.8 s SX vs 0.07 s MX; fixed-time
-    free-excitation solve 0.26 s SX vs 0.45 s MX in all).
+    free-excitation solve 0.26 s SX vs 0.45 s MX in all).  ``assembled`` (default): the Jacobian
+    and Hessian handed to IPOPT are assembled node by node (:mod:`ocp.hessian`), which needs no
+    symbolic Hessian of the whole NLP and evaluates an MX NLP 2-6x faster; CasADi's own where the
+    assembly does not apply.
     """
 
     def __init__(self, tol=1e-8, max_iter=3000, linear_solver="mumps", hessian="exact",
-                 print_level=0, expand=False, mu_strategy="adaptive", symbolic="MX", options=None, warm_start=False):
+                 print_level=0, expand=False, mu_strategy="adaptive", symbolic="MX", options=None, warm_start=False,
+                 assembled=True):
         if hessian not in ("exact", "limited-memory"):
             raise ValueError("hessian must be 'exact' or 'limited-memory'.")
+        # the constraint Jacobian and exact Hessian assembled node by node (ocp.hessian) where that
+        # applies, else CasADi's
+        self.assembled = bool(assembled)
         self.tol, self.max_iter, self.linear_solver = tol, max_iter, linear_solver
         self.hessian, self.print_level, self.expand = hessian, print_level, expand
         self.symbolic = symbolic
@@ -36,7 +44,7 @@ class IpoptSolver:
 
     def _key(self):
         return (self.tol, self.max_iter, self.linear_solver, self.hessian, self.print_level, self.expand, self.symbolic,
-                tuple(sorted(self.options.items())))
+                self.assembled, tuple(sorted(self.options.items())))
 
     def build(self, problem):
         cache = getattr(problem, "_nlp_cache", None)
@@ -51,6 +59,14 @@ class IpoptSolver:
                               "sb": "yes", **self.options}}
             # CasADi function names allow letters, digits and single underscores ('117.5rpm' is not one)
             name = re.sub(r"_+", "_", re.sub(r"[^A-Za-z0-9]", "_", f"solver_{problem.name}")).rstrip("_")
+            if self.assembled:
+                if not hasattr(tr, "node_assembly"):
+                    na = NodeAssembly(tr)
+                    tr.node_assembly = (na.hessian(), na.jacobian()) if na.applies else None
+                if tr.node_assembly is not None:
+                    opts["jac_g"] = tr.node_assembly[1]
+                    if self.hessian == "exact":
+                        opts["hess_lag"] = tr.node_assembly[0]
             solver = ca.nlpsol(name, "ipopt", tr.nlp, opts)
             problem._nlp_cache = (tr, self._key(), solver, time.perf_counter() - t)
         return problem._nlp_cache

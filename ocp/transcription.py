@@ -49,6 +49,9 @@ class Transcription:
         self._w, self._bound_blocks = [], []
         self._g, self._lbg, self._ubg = [], [], []
         self._offset = 0
+        self.linear_rows = []  # (first row, linear part) of constraint blocks
+        self._rows = 0  # constraints so far (row offsets of the blocks the Hessian assembly needs)
+        self.node_terms = []  # per phase: what ocp.hessian needs to assemble the Lagrangian's Hessian
         self.layouts: list[PhaseLayout] = []
         self._build()
 
@@ -76,14 +79,21 @@ class Transcription:
                 out[start:start + rows * cols] = (arr / sc).ravel(order="F")
         return lbw, ubw
 
-    def _constrain(self, expr, lower, upper):
+    def _constrain(self, expr, lower, upper, linear=None):
+        """Append constraints; returns the row of the first.  ``linear``: the part of ``expr`` that
+        is linear in the variables, for ocp.hessian's Jacobian (``True``: all of it)."""
         expr = ca.vec(expr)
         n = expr.numel()
+        row = self._rows
+        if linear is not None:
+            self.linear_rows.append((row, expr if linear is True else ca.vec(linear)))
+        self._rows += n
         self._g.append(expr)
         self._lbg.append(np.broadcast_to(np.asarray(lower, float).ravel(order="F"), (n,)) if np.size(lower) in (1, n)
                          else np.asarray(lower).ravel(order="F"))
         self._ubg.append(np.broadcast_to(np.asarray(upper, float).ravel(order="F"), (n,)) if np.size(upper) in (1, n)
                          else np.asarray(upper).ravel(order="F"))
+        return row
 
     # ------------------------------------------------------------------ build
     def _build(self):
@@ -145,13 +155,14 @@ class Transcription:
                 # evaluation); ocp.lift_phase_times = False keeps the chained sums
                 lifted, self.blocks[("t_start", ph.index)] = self._new_block(
                     f"t_start_{ph.name}", 1, 1, lambda: (-np.inf, np.inf), 1.0)
-                self._constrain(lifted - t_start, 0.0, 0.0)
+                self._constrain(lifted - t_start, 0.0, 0.0, linear=True)
                 t_start = lifted
             vals = self._build_phase(ph, t_start, P, C)
             self.phase_values.append(vals)
             placeholder_syms += [ph.start_time, ph.duration]
             placeholder_vals += [t_start, vals["T"]]
             for sym, integrand_val in vals["integrals"]:
+                vals["node_terms"]["integral_placeholders"].append(len(placeholder_syms))
                 placeholder_syms.append(sym)
                 placeholder_vals.append(integrand_val)
             for sym, name, where in ph.boundary_placeholders:
@@ -168,14 +179,14 @@ class Transcription:
             a, b = self.phase_values[prev.index]["X"], self.phase_values[ph.index]["X"]
             for v in ph.of_kind("state"):
                 if v.name in a:
-                    self._constrain((b[v.name][:, 0] - a[v.name][:, -1]) / v.scale, 0.0, 0.0)
+                    self._constrain((b[v.name][:, 0] - a[v.name][:, -1]) / v.scale, 0.0, 0.0, linear=True)
         if ocp.periodic_states:
             first, last = self.phase_values[0]["X"], self.phase_values[-1]["X"]
             for name, off in ocp.periodic_states.items():
                 if name not in first or name not in last:
                     raise ValueError(f"periodic state '{name}' must exist in the first and last phase.")
                 sc = ocp.phases[0].variable(name).scale
-                self._constrain((last[name][:, -1] - first[name][:, 0] - off) / sc, 0.0, 0.0)
+                self._constrain((last[name][:, -1] - first[name][:, 0] - off) / sc, 0.0, 0.0, linear=True)
 
         # boundary constraints and objective on placeholders
         outs = [ocp.objective[0]] + [c[0] for c in ocp.boundary_constraints]
@@ -185,6 +196,7 @@ class Transcription:
         if not isinstance(res, (list, tuple)):
             res = [res]
         self.objective_expr = res[0]
+        self.boundary_rows = self._rows
         for (expr, lo, hi, sc), val in zip(ocp.boundary_constraints, res[1:]):
             self._constrain(val / sc, lo / sc, hi / sc)
         self.boundary_function = fb
@@ -252,7 +264,11 @@ class Transcription:
             Xc = Xm[:, [k * stride + j for k in range(N) for j in range(1, d + 1)]]
         else:
             Xc = Xm
-        tc = t_start + T * ca.DM(cg).T
+        # repmat, not scalar + row: CasADi 3.8.2's MX jacobian of such a sum can drop the scalar's
+        # derivative at every node but the first when the scalar is a sum of several variables (a
+        # late phase's start time chained over earlier durations; found in ocp.hessian's linear maps,
+        # tests/test_node_assembly.py checks against forward derivatives)
+        tc = ca.repmat(t_start, 1, n_c) + T * ca.DM(cg).T
         Fm = F.map(n_c)
         S = self.X(0, n_c)
         for index, off, rows, _ in self._signal_layout:
@@ -266,6 +282,12 @@ class Transcription:
             return ca.mtimes(ca.diag(iscale), expr) if len(xscale) else expr
 
         nx = Xm.shape[0]
+        # the nonlinear terms node by node, for ocp.hessian: each control node's inputs of F (linear in
+        # the NLP variables and parameters) and the rows whose multipliers weigh its outputs
+        terms = {"F": F, "n_c": n_c, "N": N, "cg": cg, "t_start": t_start, "T": T, "x": Xc, "u": Um, "z": Zm,
+                 "P": P, "c": C, "s": S, "xscale": xscale, "collocation": isinstance(sch, Collocation),
+                 "dynamics_rows": [], "path_rows": [], "quad_weights": None, "integral_placeholders": []}
+        self.node_terms.append(terms)
         if nx:
             if isinstance(sch, Collocation):
                 Cm, D, _ = sch.matrices()
@@ -274,12 +296,13 @@ class Transcription:
                     for r in range(d + 1):
                         acc = acc + Cm[r, j] * Xm[:, [k * stride + r for k in range(N)]]
                     fj = xdot[:, [k * d + (j - 1) for k in range(N)]]
-                    self._constrain(scaled(acc - h * fj), 0.0, 0.0)
+                    # row of (state i, interval k) = row + i + nx k; it weighs node k d + j - 1
+                    terms["dynamics_rows"].append(self._constrain(scaled(acc - h * fj), 0.0, 0.0, linear=scaled(acc)))
                 if sch.points == "legendre":
                     acc = 0
                     for r in range(d + 1):
                         acc = acc + D[r] * Xm[:, [k * stride + r for k in range(N)]]
-                    self._constrain(scaled(Xm[:, [(k + 1) * stride for k in range(N)]] - acc), 0.0, 0.0)
+                    self._constrain(scaled(Xm[:, [(k + 1) * stride for k in range(N)]] - acc), 0.0, 0.0, linear=True)
             elif isinstance(sch, Trapezoidal):
                 i0, i1 = list(range(N)), list(range(1, N + 1))
                 self._constrain(scaled(Xm[:, i1] - Xm[:, i0] - h / 2 * (xdot[:, i1] + xdot[:, i0])), 0.0, 0.0)
@@ -295,8 +318,9 @@ class Transcription:
             n = expr.numel()
             val = pathv[row:row + n, :]
             isc = ca.DM(1.0 / sc)
-            self._constrain(ca.mtimes(ca.diag(isc), val), np.repeat((lo / sc)[:, None], n_c, 1),
-                            np.repeat((hi / sc)[:, None], n_c, 1))
+            first = self._constrain(ca.mtimes(ca.diag(isc), val), np.repeat((lo / sc)[:, None], n_c, 1),
+                                    np.repeat((hi / sc)[:, None], n_c, 1))
+            terms["path_rows"].append((first, n, np.asarray(sc, float).ravel()))
             row += n
         # quadratures
         integrals = []
@@ -312,13 +336,14 @@ class Transcription:
                 weights[0:-1:2] += 1.0 / (6 * N)
                 weights[2::2] += 1.0 / (6 * N)
                 weights[1::2] += 4.0 / (6 * N)
+            terms["quad_weights"] = weights
             q = T * ca.mtimes(quadv, ca.DM(weights))
             for i, (sym, _) in enumerate(ph.integrals):
                 integrals.append((sym, q[i]))
         interval_s = np.minimum((sg * N).astype(int), N - 1)
         interval_c = self._control_intervals(sch, N, cg)
         self.layouts.append(PhaseLayout(sg, cg, interval_s, interval_c))
-        return {"T": T, "X": X, "U": U, "Z": Z, "integrals": integrals, "F": F, "tc": tc}
+        return {"T": T, "X": X, "U": U, "Z": Z, "integrals": integrals, "F": F, "tc": tc, "node_terms": terms}
 
     @staticmethod
     def _control_intervals(sch, N, cg):

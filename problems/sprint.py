@@ -89,10 +89,24 @@ class SprintSettings:
     # path; 164 -> 56 from a lifted-times on/off), 319 -> 305 (80 rpm), 78 -> 39 (160), 111 -> 111
     # (200), 23 -> 30 (240); without activation dynamics 561 -> 589 (100 rpm)
     bound_mu_init: float = 1e-6
+    # barrier of the cold free-STIM stages from the reference guess: "adaptive" or "monotone"
+    # (from mu = 1e-3).  At 120 rpm the adaptive one drove mu to ~1e3 and the dual infeasibility to
+    # 1e11 on its way; a 1e-10 relative change of the start turned its 298 iterations into 1101 or
+    # a failure (2000).  Monotone converged from five such starts (137-345 iterations), but the
+    # chain from it led on/off to another local optimum, 1294.81 W against 1296.47 (TA and ILI off
+    # 0.004 deg apart), where mesh doubling crawls (dual infeasibility 7e-4 after 300 iterations)
+    cold_mu_strategy: str = "adaptive"
+    # Jacobian and Hessian assembled node by node (ocp.hessian; same values to 1e-13, 2-6x cheaper
+    # per evaluation in MX) for the bound and warm-started continuation steps.  The cold chain keeps
+    # CasADi's: its IPOPT paths are chaotic (above), and with assembled derivatives it too reached
+    # the 1294.81 W optimum
+    assembled_derivatives: bool = True
 
     def __post_init__(self):
         if not (np.isfinite(self.cadence_rpm) and self.cadence_rpm > 0):
             raise ValueError(f"cadence must be > 0 rpm, got {self.cadence_rpm}.")
+        if self.cold_mu_strategy not in ("adaptive", "monotone"):
+            raise ValueError(f"cold_mu_strategy must be 'adaptive' or 'monotone', got {self.cold_mu_strategy!r}.")
         if self.intervals < 16:
             raise ValueError(f"intervals must be >= 16 (one per on/off phase), got {self.intervals}.")
 
@@ -122,23 +136,27 @@ class IsokineticSprint:
         # fixed-time free-STIM problems as one SX graph (fast evaluation; from the reference guess the
         # MX form of the same NLP ran into 2000 iterations where SX converged in ~100); the on/off
         # problems, whose free phase durations couple every node, as MX (cheap to build)
-        self.solver = IpoptSolver(tol=s.tol, max_iter=s.max_iter, symbolic="SX")
+        # the cold chain (free STIM from the reference guess, on/off from it, the order update) keeps
+        # CasADi's derivatives; see SprintSettings.cold_mu_strategy and .assembled_derivatives
+        cold = {"mu_strategy": "monotone", "options": {"mu_init": 1e-3}} if s.cold_mu_strategy == "monotone" else {}
+        self.solver = IpoptSolver(tol=s.tol, max_iter=s.max_iter, symbolic="SX", assembled=False, **cold)
         # solves that start at an optimum: a small monotone barrier and no push away from the
         # bounds keep IPOPT there (the adaptive update jumped to mu ~ 0.5 and lost it)
         seeded = dict(tol=s.tol, max_iter=s.max_iter, mu_strategy="monotone",
                       options={"mu_init": 1e-5, "bound_push": 1e-9, "bound_frac": 1e-9})
         self._seeded_options = seeded
-        self.seeded_solver = IpoptSolver(symbolic="MX", **seeded)
+        self.seeded_solver = IpoptSolver(symbolic="MX", assembled=False, **seeded)
         # continuation steps that also start from the neighbour's multipliers (same NLP layout):
         # 107.5 -> 106.25 rpm took 43 iterations instead of 305
         warm = {"warm_start_bound_push": 1e-9, "warm_start_bound_frac": 1e-9, "warm_start_mult_bound_push": 1e-9,
                 "warm_start_slack_bound_push": 1e-9, "warm_start_slack_bound_frac": 1e-9}
-        self.warm_solver = IpoptSolver(symbolic="MX", warm_start=True,
+        fast = s.assembled_derivatives
+        self.warm_solver = IpoptSolver(symbolic="MX", warm_start=True, assembled=fast,
                                        **dict(seeded, options={**seeded["options"], **warm}))
-        self.seeded_free_solver = IpoptSolver(symbolic="SX", **seeded)
-        self.bound_solver = IpoptSolver(symbolic="MX", **dict(seeded, options={**seeded["options"],
-                                                                               "mu_init": s.bound_mu_init}))
-        self.warm_free_solver = IpoptSolver(symbolic="SX", warm_start=True,
+        self.seeded_free_solver = IpoptSolver(symbolic="SX", assembled=False, **seeded)
+        self.bound_solver = IpoptSolver(symbolic="MX", assembled=fast,
+                                        **dict(seeded, options={**seeded["options"], "mu_init": s.bound_mu_init}))
+        self.warm_free_solver = IpoptSolver(symbolic="SX", warm_start=True, assembled=fast,
                                             **dict(seeded, options={**seeded["options"], **warm}))
         # STIM acting on q directly (q jumps to q0 at a switch-off): both force-velocity tails linear
         self.linear_tails = s.linear_tails
@@ -389,10 +407,11 @@ class IsokineticSprint:
         sol, P = on_off.solution, self.period
         ocp = OptimalControlProblem(f"sprint_free_bound_{self.settings.cadence_rpm:g}rpm", start_time=sol.start_time)
         patterns = pattern_of_phases(on_off.ocp.sprint_events, self.n)
-        total, starts, durs = 0, [], []
+        total, starts, durs, kept = 0, [], [], []
         for k, ps in enumerate(sol.phases):
             if ps.duration <= 1e-9 * P:  # collapsed phase: nothing to control
                 continue
+            kept.append(k)
             ph = ocp.add_phase(ps.duration, ps.phase.intervals, self.settings.scheme, name=f"p{k}")
             stim = ph.control("stim", 0.0, 1.0, size=self.n, piecewise_constant=True, guess=np.asarray(patterns[k]))
             total = total + ph.integral(self._declare(ph, stim))
@@ -402,6 +421,7 @@ class IsokineticSprint:
         ocp.sprint_power = total / P
         ocp.maximize(ocp.sprint_power, scale=self.settings.power_scale_W)
         ocp.sprint_phase_guess = (np.array(starts), np.array(durs))
+        ocp.sprint_kept_phases = kept
         return ocp
 
     def solve_free_bound(self, on_off: "SprintSolution"):
@@ -417,7 +437,11 @@ class IsokineticSprint:
             capped = IpoptSolver(symbolic="SX", **dict(self._seeded_options, max_iter=min(300, self.settings.max_iter)))
             return self._solve("free_uniform_mesh", ocp, guess=on_off.solution, solver=capped)
         ocp = self.build_free_bound(on_off)
-        return self._solve("free", ocp, guess=_CycleGuess(on_off.solution, ocp.sprint_phase_guess, self.period),
+        # each phase seeded by the same phase of the on/off optimum, node for node: the start is then
+        # that optimum, a feasible point (interpolated, each interval's last algebraic node took the
+        # next polynomial: at 160 rpm without activation dynamics the start was 15 infeasible, now
+        # 1e-8; that bound still runs out of its 600 iterations)
+        return self._solve("free", ocp, guess=_SamePhases(on_off.solution, ocp.sprint_kept_phases),
                            solver=self.bound_solver)
 
     # ------------------------------------------------------------------ initial guess
@@ -1087,6 +1111,32 @@ class _CycleGuess:
 
     def parameter(self, name):
         return self.parameters[name]
+
+
+class _SamePhases:
+    """The phases ``kept`` of a solution as the guess of a problem with those phases on the same
+    meshes: each variable takes its values at its own nodes (interpolation would put an algebraic's
+    last node of each interval on the next interval's polynomial)."""
+
+    def __init__(self, sol, kept):
+        self.start_time, self.parameters = sol.start_time, {}
+        self.phases = [_NodesOf(sol.phases[k]) for k in kept]
+
+    def parameter(self, name):
+        return self.parameters[name]
+
+
+class _NodesOf:
+    def __init__(self, ps):
+        self._ps, self.names = ps, ps.names
+        self.start_time, self.duration = ps.start_time, ps.duration
+
+    def interpolate(self, name, times):
+        t, v = self._ps.nodes(name)
+        times = np.asarray(times, float)
+        if times.shape == np.shape(t) and np.allclose(times, t, rtol=0.0, atol=1e-9 * max(self.duration, 1e-12)):
+            return v[0] if v.shape[0] == 1 else v
+        return self._ps.interpolate(name, times)
 
 
 class _PhaseWindow:

@@ -1,0 +1,312 @@
+"""The exact Hessian of a transcription's Lagrangian and the Jacobian of its constraints,
+assembled node by node.
+
+Every nonlinear term of a collocation NLP sits at one control node: the dynamics (times the
+multipliers of its collocation rows and h = T/N), the path constraints and the integrands (times
+the derivative of the objective and boundary constraints with respect to each integral).  Each
+node's inputs (its time, the phase duration, states, controls, algebraics, parameters) are linear
+in the NLP variables, so the Hessian is the sum over nodes of A_n' H_n A_n: H_n from one small
+symbolic Hessian per phase, evaluated on all nodes with ``Function.map``, A_n constant (likewise
+the Jacobian, J_n A_n plus the constant rows).  CasADi's own derivatives of the whole NLP cost a
+4 M-instruction SX graph to build (7-10 s for a sprint cycle) or, in MX, a coloured sweep over
+every mapped call per evaluation (on/off sprint, 16 phases with chained times: 164 ms per Hessian
+against 27 ms assembled).
+
+Not covered (``NodeAssembly.applies`` is False and the caller uses CasADi's): schemes other than
+collocation, node inputs that depend on NLP parameters, and objectives or boundary constraints
+with a nonzero second derivative in an integral (their Hessian couples every node with every node).
+"""
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import scipy.sparse as sps
+
+
+def _linear_map(expr, w, p):
+    """(A, B, c) with expr = A w + B p + c (scipy CSR, CSR, array), or None if expr is not linear."""
+    f = ca.Function("linear_map", [w, p], [expr, ca.jacobian(expr, w), ca.jacobian(expr, p)])
+    nw, n_p = w.numel(), p.numel()
+    c, A, B = f(np.zeros(nw), np.zeros(n_p))
+    rng = np.random.default_rng(0)
+    w1, p1 = rng.standard_normal(nw), rng.standard_normal(n_p)
+    e1, A1, B1 = f(w1, p1)
+    A, B = _csr(A), _csr(B)
+    c = np.array(c.full()).ravel()
+    if (abs(_csr(A1) - A).sum() > 1e-12 * (1 + abs(A).sum()) or abs(_csr(B1) - B).sum() > 1e-12 * (1 + abs(B).sum())
+            or not np.allclose(np.array(e1.full()).ravel(), A @ w1 + B @ p1 + c, rtol=1e-10, atol=1e-10)):
+        return None
+    return A, B, c
+
+
+def _csr(m):
+    rows, cols = m.sparsity().get_triplet()
+    return sps.csr_matrix((np.array(m.nonzeros(), float), (rows, cols)), shape=m.shape)
+
+
+def _to_dm(m):
+    m = sps.csc_matrix(m)
+    m.sort_indices()
+    return ca.DM(ca.Sparsity(m.shape[0], m.shape[1], m.indptr.tolist(), m.indices.tolist()), m.data.tolist())
+
+
+def _expand(A, rows):
+    """For each k, every nonzero of row ``rows[k]`` of A: (k, column, value)."""
+    n = np.diff(A.indptr)[rows]
+    k = np.repeat(np.arange(len(rows)), n)
+    pos = A.indptr[rows][k] + np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n)
+    return k, A.indices[pos], A.data[pos]
+
+
+def _pairs(A, rows_a, rows_b):
+    """For each k: every (i, j, A[rows_a[k], i] A[rows_b[k], j]); returns (k, i, j, coefficient)."""
+    na, nb = np.diff(A.indptr)[rows_a], np.diff(A.indptr)[rows_b]
+    count = na * nb
+    k = np.repeat(np.arange(len(rows_a)), count)
+    o = np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count)
+    pa = A.indptr[rows_a][k] + o // np.maximum(nb[k], 1)
+    pb = A.indptr[rows_b][k] + o % np.maximum(nb[k], 1)
+    return k, A.indices[pa], A.indices[pb], A.data[pa] * A.data[pb]
+
+
+def _scatter(keys, cols, coefs, n_rows, n_cols, n_h):
+    """(sparsity, M): the matrix whose entry keys (row + n_rows col) get M @ h."""
+    uniq, where = np.unique(keys, return_inverse=True)
+    M = sps.csr_matrix((coefs, (where, cols)), shape=(len(uniq), n_h))
+    ii, jj = uniq % n_rows, uniq // n_rows
+    colind = np.concatenate([[0], np.cumsum(np.bincount(jj, minlength=n_cols))]).astype(int)
+    return ca.Sparsity(n_rows, n_cols, colind.tolist(), ii.astype(int).tolist()), _to_dm(M)
+
+
+class NodeAssembly:
+    """What the assembly needs of a transcription, computed once: per phase the node inputs as
+    linear maps of the NLP variables, the multipliers' rows, and symbolic node derivatives."""
+
+    def __init__(self, tr):
+        self.tr = tr
+        self.applies = False
+        ocp = tr.ocp
+        w, p = tr.w, tr.constants_mx
+        self.nw, self.n_p, self.ng = w.numel(), p.numel(), tr.lbg.size
+        # boundary Lagrangian lam_f f + lam_b' g_b on the placeholders b
+        syms = tr.placeholder_symbols
+        bvars = ca.vertcat(*[ca.vec(s) for s in syms]) if syms else ca.SX(0, 1)
+        first = np.concatenate([[0], np.cumsum([s.numel() for s in syms])]).astype(int)
+        res = tr.boundary_function(*syms)
+        res = res if isinstance(res, (list, tuple)) else [res]
+        sig = ca.SX.sym("lam_f")
+        self.n_b = n_b = sum(ca.vec(v).numel() for v in res[1:])
+        lam_b = ca.SX.sym("lam_b", n_b)
+        gb = ca.vertcat(*[ca.vec(v / sc) for (_, _, _, sc), v in zip(ocp.boundary_constraints, res[1:])]) \
+            if res[1:] else ca.SX(0, 1)
+        Lb = sig * res[0] / ocp.objective[1] + (ca.dot(lam_b, gb) if n_b else 0)
+        Hb, gradb = ca.hessian(Lb, bvars)
+        self.integral_rows = integral_rows = [int(first[i]) for t in tr.node_terms for i in t["integral_placeholders"]]
+        # the placeholders' values, integrals set to zero (their part comes from the nodes)
+        vals = []
+        for i, v in enumerate(tr.placeholder_values):
+            v = ca.vec(v)
+            vals.append(tr.X.zeros(v.numel()) if first[i] in integral_rows else v)
+        bmap = _linear_map(ca.vertcat(*vals) if vals else tr.X(0, 1), w, p)
+        if bmap is None:
+            return
+        # second derivatives in an integral and anything that varies with the NLP variables (an
+        # integral or a placeholder with a nonzero row) would couple all nodes: not assembled
+        varying = set(integral_rows) | set(np.flatnonzero(np.diff(bmap[0].indptr)).tolist())
+        r, c = Hb.sparsity().get_triplet()
+        if any((a in integral_rows and b in varying) or (b in integral_rows and a in varying) for a, b in zip(r, c)):
+            return
+        self.bmap = bmap
+        self.boundary_lagrangian = ca.Function("boundary_lagrangian", [bvars, sig, lam_b], [Hb, gradb])
+        self.boundary_jacobian = ca.Function("boundary_jacobian", [bvars], [ca.jacobian(gb, bvars)])
+        self.first = first
+        self.n_bvars = bvars.numel()
+        self.phases = []
+        for terms in tr.node_terms:
+            ph = self._phase(terms)
+            if ph is None:
+                return
+            self.phases.append(ph)
+        self.applies = True
+
+    def _phase(self, terms):
+        tr = self.tr
+        w, p = tr.w, tr.constants_mx
+        if not terms["collocation"]:
+            return None
+        F, n_c, N = terms["F"], terms["n_c"], terms["N"]
+        nx, nu, nz = F.size1_in(1), F.size1_in(2), F.size1_in(3)
+        n_pp, n_cc, n_ss = F.size1_in(4), F.size1_in(5), F.size1_in(6)
+        n_path, n_q = F.size1_out(1), F.size1_out(2)
+        # node variables y = (t, T, x, u, z, P), linear in the NLP variables: the node's time
+        # t = t_start + T cg, not t_start and T apart (derivatives in t, where the sprint model's
+        # geometry turns with the crank, are then taken once: 31 -> 27 ms per on/off Hessian)
+        X = tr.X
+        T = terms["T"]
+        tn = ca.repmat(terms["t_start"], 1, n_c) + T * ca.DM(terms["cg"]).T  # repmat: see Transcription
+        Y = ca.vertcat(tn, ca.repmat(T, 1, n_c), terms["x"], terms["u"], terms["z"], ca.repmat(terms["P"], 1, n_c))
+        ny = Y.shape[0]
+        ymap = _linear_map(ca.vec(Y), w, p)
+        cmap = _linear_map(ca.vec(ca.vertcat(ca.repmat(terms["c"], 1, n_c), terms["s"])), w, p)
+        if ymap is None or cmap is None or ymap[1].nnz or cmap[0].nnz:
+            return None
+        d = len(terms["dynamics_rows"])
+        if nx and d * N != n_c:
+            return None
+        t_s, T_s = ca.SX.sym("t"), ca.SX.sym("T")
+        x_s, u_s, z_s = ca.SX.sym("x", nx), ca.SX.sym("u", nu), ca.SX.sym("z", nz)
+        P_s, c_s, s_s = ca.SX.sym("P", n_pp), ca.SX.sym("c", n_cc), ca.SX.sym("s", n_ss)
+        a_dyn, a_path, a_quad = ca.SX.sym("a_dyn", nx), ca.SX.sym("a_path", n_path), ca.SX.sym("a_quad", n_q)
+        xdot, path, quad = F(t_s, x_s, u_s, z_s, P_s, c_s, s_s)
+        y = ca.vertcat(t_s, T_s, x_s, u_s, z_s, P_s)
+        # differentiate only in what varies (a fixed phase time is a constant: in a fixed-time
+        # sprint cycle its terms were 40 % of the node Hessian's instructions)
+        active = np.flatnonzero(np.diff(ymap[0].indptr).reshape(n_c, ny).any(axis=0))
+        ya = y[active.tolist()]
+        outs = ca.vertcat(T_s * xdot, path, T_s * quad)
+        ell = ca.dot(ca.vertcat(a_dyn, a_path, a_quad), outs)
+        Hn = ca.hessian(ell, ya)[0]
+        Jn = ca.jacobian(outs, ya)
+        inputs = [t_s, T_s, x_s, u_s, z_s, P_s, c_s, s_s]
+        hr, hc = (active[np.asarray(v, int)] for v in Hn.sparsity().get_triplet())
+        jr, jc = Jn.sparsity().get_triplet()
+        # multipliers: node k d + j - 1 <- collocation rows row_j + i + nx k
+        dyn_rows = np.zeros((nx, n_c), int)
+        for j, row in enumerate(terms["dynamics_rows"]):
+            for k in range(N):
+                dyn_rows[:, k * d + j] = row + np.arange(nx) + nx * k
+        path_rows, path_sc = [], []
+        for first_row, n, sc in terms["path_rows"]:
+            path_rows.append(first_row + np.arange(n)[:, None] + n * np.arange(n_c)[None, :])
+            path_sc.append(np.broadcast_to(sc, (n,)))
+        path_rows = np.vstack(path_rows) if path_rows else np.zeros((0, n_c), int)
+        path_sc = np.concatenate(path_sc) if path_sc else np.zeros(0)
+        xscale = np.asarray(terms["xscale"], float)
+        return dict(
+            n_c=n_c, N=N, ny=ny, nx=nx, nu=nu, nz=nz, n_cc=n_cc, n_path=n_path, n_q=n_q, ymap=ymap, cmap=cmap,
+            hessian=ca.Function("node_hessian", inputs + [a_dyn, a_path, a_quad], [Hn.nz[:]]),
+            jacobian=ca.Function("node_jacobian", inputs, [Jn.nz[:]]),
+            h_rows=hr, h_cols=hc, j_rows=np.asarray(jr, int), j_cols=active[np.asarray(jc, int)],
+            dyn_rows=dyn_rows, dyn_coef=-1.0 / (N * xscale) if nx else np.zeros(0),
+            path_rows=path_rows, path_coef=1.0 / path_sc if n_path else np.zeros(0),
+            quad_weights=terms["quad_weights"], integrals=[int(self.first[i]) for i in terms["integral_placeholders"]])
+
+    def _node_inputs(self, ph, xs, ps):
+        Ay, _, cy = ph["ymap"]
+        Yv = ca.reshape(_to_dm(Ay) @ xs + ca.DM(cy), ph["ny"], ph["n_c"])
+        _, Bc, cc = ph["cmap"]
+        Cv = ca.reshape(_to_dm(Bc) @ ps + ca.DM(cc), -1, ph["n_c"]) if Bc.shape[0] else ca.MX(0, ph["n_c"])
+        nx, nu, nz, n_cc = ph["nx"], ph["nu"], ph["nz"], ph["n_cc"]
+        return [Yv[0, :], Yv[1, :], Yv[2:2 + nx, :], Yv[2 + nx:2 + nx + nu, :], Yv[2 + nx + nu:2 + nx + nu + nz, :],
+                Yv[2 + nx + nu + nz:, :], Cv[:n_cc, :], Cv[n_cc:, :]]
+
+    def _boundary_values(self, xs, ps):
+        Jb, Pb, cb = self.bmap
+        return _to_dm(Jb) @ xs + _to_dm(Pb) @ ps + ca.DM(cb)
+
+    def hessian(self):
+        """``nlp_hess_l``: (x, p, lam_f, lam_g) -> upper triangle of the Hessian of lam_f f + lam_g' g."""
+        nw = self.nw
+        xs, ps = ca.MX.sym("x", nw), ca.MX.sym("p", self.n_p)
+        lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", self.ng)
+        br = self.tr.boundary_rows
+        lam_b = lam_g[br:br + self.n_b] if self.n_b else ca.MX(0, 1)
+        Hb, gradb = self.boundary_lagrangian(self._boundary_values(xs, ps), lam_f, lam_b)
+        Jdm = _to_dm(self.bmap[0])
+        H = ca.mtimes(Jdm.T, ca.mtimes(Hb, Jdm))
+        keys, cols, coefs, parts, offset = [], [], [], [], 0
+        for ph in self.phases:
+            n_c = ph["n_c"]
+            a_dyn = (ca.reshape(lam_g[ph["dyn_rows"].ravel(order="F").tolist()], ph["nx"], n_c) *
+                     ca.DM(np.repeat(ph["dyn_coef"][:, None], n_c, 1))) if ph["nx"] else ca.MX(0, n_c)
+            a_path = (ca.reshape(lam_g[ph["path_rows"].ravel(order="F").tolist()], ph["n_path"], n_c) *
+                      ca.DM(np.repeat(ph["path_coef"][:, None], n_c, 1))) if ph["n_path"] else ca.MX(0, n_c)
+            if ph["n_q"]:
+                mu = ca.vertcat(*[gradb[i] for i in ph["integrals"]])
+                a_quad = ca.mtimes(mu, ca.DM(ph["quad_weights"]).T)
+            else:
+                a_quad = ca.MX(0, n_c)
+            nnz = len(ph["h_rows"])
+            if not nnz:
+                continue
+            out = ph["hessian"].map(n_c)(*self._node_inputs(ph, xs, ps), a_dyn, a_path, a_quad)
+            parts.append(ca.vec(out))
+            nodes = np.repeat(np.arange(n_c), nnz) * ph["ny"]
+            k, i, j, coef = _pairs(ph["ymap"][0], nodes + np.tile(ph["h_rows"], n_c), nodes + np.tile(ph["h_cols"], n_c))
+            keep = i <= j
+            keys.append(i[keep] + nw * j[keep])
+            cols.append(offset + k[keep])
+            coefs.append(coef[keep])
+            offset += n_c * nnz
+        if parts:
+            sp, M = _scatter(np.concatenate(keys), np.concatenate(cols), np.concatenate(coefs), nw, nw, offset)
+            H = H + ca.MX(sp, ca.mtimes(M, ca.vertcat(*parts)))
+        return ca.Function("nlp_hess_l", [xs, ps, lam_f, lam_g], [ca.triu(H)], ["x", "p", "lam_f", "lam_g"],
+                           ["triu_hess_gamma_x_x"])
+
+    def jacobian(self):
+        """``nlp_jac_g``: (x, p) -> (g, Jacobian of g)."""
+        tr, nw, ng = self.tr, self.nw, self.ng
+        xs, ps = ca.MX.sym("x", nw), ca.MX.sym("p", self.n_p)
+        # constant rows: the linear constraint blocks and the collocation rows' linear part
+        parts_lin = []
+        for row, expr in tr.linear_rows:
+            m = _linear_map(expr, tr.w, tr.constants_mx)
+            if m is None:
+                raise ValueError(f"constraint rows from {row}: marked linear but are not.")
+            m = m[0].tocoo()
+            parts_lin.append((m.row + row, m.col, m.data))
+        r, c, v = (np.concatenate(a) if parts_lin else np.zeros(0) for a in zip(*parts_lin)) if parts_lin else \
+            (np.zeros(0, int), np.zeros(0, int), np.zeros(0))
+        J = ca.MX(_to_dm(sps.csr_matrix((v, (r.astype(int), c.astype(int))), shape=(ng, nw))))
+        # node rows, and each integral's gradient (rows of Q) for the boundary rows
+        n_int = len(self.integral_rows)
+        int_index = {r: i for i, r in enumerate(self.integral_rows)}
+        keys, cols, coefs, qkeys, qcols, qcoefs, parts, offset = [], [], [], [], [], [], [], 0
+        for ph in self.phases:
+            n_c, nx, n_path = ph["n_c"], ph["nx"], ph["n_path"]
+            nnz = len(ph["j_rows"])
+            if not nnz:
+                continue
+            parts.append(ca.vec(ph["jacobian"].map(n_c)(*self._node_inputs(ph, xs, ps))))
+            node = np.repeat(np.arange(n_c), nnz)
+            r_loc = np.tile(ph["j_rows"], n_c)
+            k, i, a = _expand(ph["ymap"][0], node * ph["ny"] + np.tile(ph["j_cols"], n_c))
+            n_k, r_k = node[k], r_loc[k]
+            dyn = r_k < nx
+            pth = (r_k >= nx) & (r_k < nx + n_path)
+            quad = r_k >= nx + n_path
+            grow = np.zeros(len(k), int)
+            coef = a.copy()
+            grow[dyn] = ph["dyn_rows"][r_k[dyn], n_k[dyn]]
+            coef[dyn] *= ph["dyn_coef"][r_k[dyn]]
+            grow[pth] = ph["path_rows"][r_k[pth] - nx, n_k[pth]]
+            coef[pth] *= ph["path_coef"][r_k[pth] - nx]
+            sel = dyn | pth
+            keys.append(grow[sel] + ng * i[sel])
+            cols.append(offset + k[sel])
+            coefs.append(coef[sel])
+            if quad.any():
+                q_i = np.array([int_index[ph["integrals"][q]] for q in r_k[quad] - nx - n_path], int)
+                qkeys.append(q_i + n_int * i[quad])
+                qcols.append(offset + k[quad])
+                qcoefs.append(coef[quad] * np.asarray(ph["quad_weights"])[n_k[quad]])
+            offset += n_c * nnz
+        h = ca.vertcat(*parts) if parts else ca.MX(0, 1)
+        if keys:
+            sp, M = _scatter(np.concatenate(keys), np.concatenate(cols), np.concatenate(coefs), ng, nw, offset)
+            J = J + ca.MX(sp, ca.mtimes(M, h))
+        if self.n_b:
+            # boundary rows: d g_b / d b times d b / d w (constant, plus the integrals' gradients)
+            Jb = ca.MX(_to_dm(self.bmap[0]))
+            if qkeys:
+                sp, M = _scatter(np.concatenate(qkeys), np.concatenate(qcols), np.concatenate(qcoefs), n_int, nw, offset)
+                place = sps.csr_matrix((np.ones(n_int), (self.integral_rows, np.arange(n_int))),
+                                       shape=(self.n_bvars, n_int))
+                Jb = Jb + ca.mtimes(_to_dm(place), ca.MX(sp, ca.mtimes(M, h)))
+            Gb = self.boundary_jacobian(self._boundary_values(xs, ps))
+            put = sps.csr_matrix((np.ones(self.n_b), (tr.boundary_rows + np.arange(self.n_b), np.arange(self.n_b))),
+                                 shape=(ng, self.n_b))
+            J = J + ca.mtimes(_to_dm(put), ca.mtimes(Gb, Jb))
+        g = ca.Function("g", [tr.w, tr.constants_mx], [tr.g])(xs, ps)
+        return ca.Function("nlp_jac_g", [xs, ps], [g, J], ["x", "p"], ["g", "jac_g_x"])

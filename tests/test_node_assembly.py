@@ -1,0 +1,141 @@
+"""The node-by-node Hessian and Jacobian (ocp.hessian) against CasADi's own, entry by entry."""
+import casadi as ca
+import numpy as np
+import pytest
+
+from ocp import Free, IpoptSolver, OptimalControlProblem
+from ocp.hessian import NodeAssembly
+from ocp.transcription import Transcription
+
+
+def _compare(ocp, symbolic="MX", seed=0, spread=0.1):
+    tr = Transcription(ocp, symbolic)
+    na = NodeAssembly(tr)
+    assert na.applies
+    H, J = na.hessian(), na.jacobian()
+    lf, lg = tr.X.sym("lf"), tr.X.sym("lg", tr.lbg.size)
+    L = lf * tr.f + ca.dot(lg, tr.g)
+    H_ref = ca.Function("H_ref", [tr.w, tr.constants_mx, lf, lg], [ca.triu(ca.hessian(L, tr.w)[0])])
+    J_ref = ca.Function("J_ref", [tr.w, tr.constants_mx], [tr.g, ca.jacobian(tr.g, tr.w)])
+    rng = np.random.default_rng(seed)
+    w0 = tr.initial_guess(None)
+    p = tr.constant_values()
+    for _ in range(2):
+        x = w0 + spread * rng.standard_normal(w0.size)
+        lam = rng.standard_normal(tr.lbg.size)
+        sigma = rng.uniform(0.5, 2.0)
+        a, b = ca.DM(H(x, p, sigma, lam)), ca.DM(H_ref(x, p, sigma, lam))
+        assert np.all(np.isfinite(a.nonzeros())), "the test point is outside the model's domain"
+        assert a.sparsity() == b.sparsity()
+        assert float(ca.norm_inf(a - b)) <= 1e-10 * (1 + float(ca.norm_inf(b)))
+        (g1, a), (g2, b) = J(x, p), J_ref(x, p)
+        a, b = ca.DM(a), ca.DM(b)
+        assert a.sparsity() == b.sparsity()
+        assert float(ca.norm_inf(a - b)) <= 1e-10 * (1 + float(ca.norm_inf(b)))
+        assert float(ca.norm_inf(ca.DM(g1) - ca.DM(g2))) <= 1e-12 * (1 + float(ca.norm_inf(ca.DM(g2))))
+        _forward_mode_check(tr, H, J, x, p, sigma, lam, rng)
+    return tr
+
+
+def _forward_mode_check(tr, H, J, x, p, sigma, lam, rng):
+    """Independent of CasADi's Jacobians (one got a broadcast sum wrong, see Transcription): J v
+    against a forward directional derivative, H v against central differences of the Lagrangian's
+    gradient sigma grad f + J' lam."""
+    nw = tr.w.numel()
+    v = rng.standard_normal(nw)
+    Jv = ca.Function("Jv", [tr.w, tr.constants_mx], [ca.jtimes(tr.g, tr.w, ca.DM(v))])(x, p)
+    Ja = ca.DM(J(x, p)[1])
+    assert float(ca.norm_inf(ca.mtimes(Ja, ca.DM(v)) - Jv)) <= 1e-9 * (1 + float(ca.norm_inf(Jv)))
+    grad_f = ca.Function("grad_f", [tr.w, tr.constants_mx], [ca.gradient(tr.f, tr.w)])
+
+    def grad_l(xx):
+        return sigma * np.ravel(grad_f(xx, p)) + np.ravel(ca.mtimes(ca.DM(J(xx, p)[1]).T, ca.DM(lam)))
+    eps = 1e-6
+    Hv_fd = (grad_l(x + eps * v) - grad_l(x - eps * v)) / (2 * eps)
+    Hu = ca.DM(H(x, p, sigma, lam))
+    Hfull = Hu + Hu.T - ca.diag(ca.diag(Hu))
+    Hv = np.ravel(ca.mtimes(Hfull, ca.DM(v)))
+    assert np.max(np.abs(Hv - Hv_fd)) <= 1e-5 * (1 + np.max(np.abs(Hv)))
+
+
+def _two_phase(scheme="radau3", lift=True, quadratic_objective=False):
+    """Everything the assembly handles: a free start time and free durations, a parameter, a
+    constant, a signal-free time-dependent rate, a piecewise-constant and a node control, an
+    algebraic, path constraints, integrals in the objective and in a boundary constraint."""
+    ocp = OptimalControlProblem("two_phase", start_time=Free(-0.2, 0.2, 0.05))
+    k = ocp.parameter("k", 0.1, 5.0, guess=1.3, scale=2.0)
+    c = ocp.constant("c", 0.7)
+    total = 0
+    for i, (dur, n) in enumerate([(Free(0.2, 2.0, 0.8), 4), (Free(0.2, 2.0, 1.1), 3)]):
+        ph = ocp.add_phase(dur, n, scheme, name=f"p{i}")
+        x = ph.state("x", -5, 5, size=2, scale=[1.0, 3.0], guess=0.4)
+        v = ph.state("v", -10, 10, guess=0.2)
+        u = ph.control("u", -2, 2, guess=0.3, piecewise_constant=(i == 0 and scheme != "trapezoidal"))
+        z = ph.algebraic("z", -10, 10, guess=0.5)
+        t = ph.time
+        ph.dynamics([(x, ca.vertcat(v, ca.sin(x[0]) * u - k * x[1] * ca.cos(t))), (v, z * u + c * ca.exp(0.1 * t))])
+        ph.path_constraint(z - x[0] * x[1] - ca.sin(t * v), scale=2.0)
+        ph.path_constraint(x[0] ** 2 + v ** 2, lower=0.0, upper=20.0)
+        total = total + ph.integral(u ** 2 + x[1] * v * z + k * t)
+        if i == 0:
+            first, x_first = ph, x
+    ocp.lift_phase_times = lift
+    ocp.constraint(ocp.phases[0].duration + ocp.phases[1].duration - 1.9)
+    ocp.constraint(first.final(x_first) - first.initial(x_first), lower=-1.0, upper=1.0)
+    ocp.constraint(ocp.phases[1].integral(ca.sin(ph.time) * x[0]) * c + k ** 2, lower=-3.0, upper=3.0)
+    obj = total * c + k ** 2 * first.duration
+    ocp.minimize(obj + (total ** 2 if quadratic_objective else 0), scale=3.0)
+    return ocp
+
+
+@pytest.mark.parametrize("scheme", ["radau3", "legendre2", "radau1"])
+@pytest.mark.parametrize("lift", [True, False])
+def test_assembled_derivatives_match_casadi(scheme, lift):
+    _compare(_two_phase(scheme, lift))
+
+
+def test_assembled_derivatives_match_casadi_sx():
+    _compare(_two_phase(), symbolic="SX")
+
+
+def test_assembly_declines_what_it_does_not_cover():
+    for ocp in (_two_phase(scheme="trapezoidal"), _two_phase(quadratic_objective=True)):
+        assert not NodeAssembly(Transcription(ocp, "MX")).applies
+    # and the solver then uses CasADi's derivatives: the problem still solves
+    ocp = OptimalControlProblem("declined")
+    ph = ocp.add_phase(1.0, 10, "trapezoidal")
+    x = ph.state("x", -2, 2, initial=1.0, guess=1.0)
+    u = ph.control("u", -3, 3)
+    ph.dynamics({x: u})
+    q = ph.integral(x ** 2 + u ** 2)
+    ocp.minimize(q ** 2)
+    sol = IpoptSolver().solve(ocp)
+    assert sol.success
+
+
+def test_assembled_and_casadi_derivatives_reach_the_same_optimum():
+    ocp = OptimalControlProblem("min_energy")
+    ph = ocp.add_phase(Free(0.5, 3.0, 1.0), 15, "radau3")
+    x = ph.state("x", -5, 5, initial=0.0, final=1.0)
+    v = ph.state("v", -5, 5, initial=0.0, final=0.0)
+    u = ph.control("u", -4, 4)
+    ph.dynamics({x: v, v: u - 0.3 * v * ca.fabs(v)})
+    ocp.minimize(ph.integral(u ** 2) + ph.duration)
+    a = IpoptSolver(assembled=True).solve(ocp)
+    ocp._transcription = None
+    b = IpoptSolver(assembled=False).solve(ocp)
+    assert a.success and b.success
+    assert a.objective == pytest.approx(b.objective, rel=1e-8)
+
+
+def test_sprint_problems_assemble_exactly():
+    from problems.sprint import IsokineticSprint, SprintSettings, sort_events
+
+    prob = IsokineticSprint(SprintSettings(cadence_rpm=120.0, intervals=16))
+    guess = prob.reference_guess()  # consistent states: the model's functions are defined there
+    _compare(prob.build_free(guess, intervals=16, reserve_weight=1e-3), symbolic="SX", spread=1e-3)
+    P, names = prob.period, prob.model.names
+    events = sort_events([(P * ((i / 8 + 0.1 * j) % 1.0), i, 1 - 2 * j) for i in range(8) for j in (0, 1)], P)
+    on_off = prob.build_on_off(events, guess=guess, intervals=16)
+    on_off.lift_phase_times = False
+    _compare(on_off, spread=1e-3)
