@@ -407,7 +407,7 @@ class IsokineticSprint:
         sol, P = on_off.solution, self.period
         ocp = OptimalControlProblem(f"sprint_free_bound_{self.settings.cadence_rpm:g}rpm", start_time=sol.start_time)
         patterns = pattern_of_phases(on_off.ocp.sprint_events, self.n)
-        total, starts, durs, kept = 0, [], [], []
+        total, kept = 0, []
         for k, ps in enumerate(sol.phases):
             if ps.duration <= 1e-9 * P:  # collapsed phase: nothing to control
                 continue
@@ -415,12 +415,9 @@ class IsokineticSprint:
             ph = ocp.add_phase(ps.duration, ps.phase.intervals, self.settings.scheme, name=f"p{k}")
             stim = ph.control("stim", 0.0, 1.0, size=self.n, piecewise_constant=True, guess=np.asarray(patterns[k]))
             total = total + ph.integral(self._declare(ph, stim))
-            starts.append(ps.start_time)
-            durs.append(ps.duration)
         ocp.periodic()
         ocp.sprint_power = total / P
         ocp.maximize(ocp.sprint_power, scale=self.settings.power_scale_W)
-        ocp.sprint_phase_guess = (np.array(starts), np.array(durs))
         ocp.sprint_kept_phases = kept
         return ocp
 
