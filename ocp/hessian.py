@@ -216,7 +216,9 @@ class NodeAssembly:
         H = ca.mtimes(Jdm.T, ca.mtimes(Hb, Jdm))
         keys, cols, coefs, parts, offset = [], [], [], [], 0
         for ph in self.phases:
-            n_c = ph["n_c"]
+            n_c, nnz = ph["n_c"], len(ph["h_rows"])
+            if not nnz:
+                continue
             a_dyn = (ca.reshape(lam_g[ph["dyn_rows"].ravel(order="F").tolist()], ph["nx"], n_c) *
                      ca.DM(np.repeat(ph["dyn_coef"][:, None], n_c, 1))) if ph["nx"] else ca.MX(0, n_c)
             a_path = (ca.reshape(lam_g[ph["path_rows"].ravel(order="F").tolist()], ph["n_path"], n_c) *
@@ -226,9 +228,6 @@ class NodeAssembly:
                 a_quad = ca.mtimes(mu, ca.DM(ph["quad_weights"]).T)
             else:
                 a_quad = ca.MX(0, n_c)
-            nnz = len(ph["h_rows"])
-            if not nnz:
-                continue
             out = ph["hessian"].map(n_c)(*self._node_inputs(ph, xs, ps), a_dyn, a_path, a_quad)
             parts.append(ca.vec(out))
             nodes = np.repeat(np.arange(n_c), nnz) * ph["ny"]
@@ -249,16 +248,18 @@ class NodeAssembly:
         tr, nw, ng = self.tr, self.nw, self.ng
         xs, ps = ca.MX.sym("x", nw), ca.MX.sym("p", self.n_p)
         # constant rows: the linear constraint blocks and the collocation rows' linear part
-        parts_lin = []
+        lin_rows, lin_cols, lin_vals = [np.zeros(0, int)], [np.zeros(0, int)], [np.zeros(0)]
         for row, expr in tr.linear_rows:
             m = _linear_map(expr, tr.w, tr.constants_mx)
             if m is None:
                 raise ValueError(f"constraint rows from {row}: marked linear but are not.")
             m = m[0].tocoo()
-            parts_lin.append((m.row + row, m.col, m.data))
-        r, c, v = (np.concatenate(a) if parts_lin else np.zeros(0) for a in zip(*parts_lin)) if parts_lin else \
-            (np.zeros(0, int), np.zeros(0, int), np.zeros(0))
-        J = ca.MX(_to_dm(sps.csr_matrix((v, (r.astype(int), c.astype(int))), shape=(ng, nw))))
+            lin_rows.append(m.row + row)
+            lin_cols.append(m.col)
+            lin_vals.append(m.data)
+        lin = sps.csr_matrix((np.concatenate(lin_vals), (np.concatenate(lin_rows), np.concatenate(lin_cols))),
+                             shape=(ng, nw))
+        J = ca.MX(_to_dm(lin))
         # node rows, and each integral's gradient (rows of Q) for the boundary rows
         n_int = len(self.integral_rows)
         int_index = {r: i for i, r in enumerate(self.integral_rows)}
