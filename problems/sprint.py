@@ -154,6 +154,7 @@ class IsokineticSprint:
         self.warm_solver = IpoptSolver(symbolic="MX", warm_start=True, assembled=fast,
                                        **dict(seeded, options={**seeded["options"], **warm}))
         self.seeded_free_solver = IpoptSolver(symbolic="SX", assembled=False, **seeded)
+        self.remesh_solver = IpoptSolver(symbolic="MX", assembled=fast, **seeded)
         self.bound_solver = IpoptSolver(symbolic="MX", assembled=fast,
                                         **dict(seeded, options={**seeded["options"], "mu_init": s.bound_mu_init}))
         self.warm_free_solver = IpoptSolver(symbolic="SX", warm_start=True, assembled=fast,
@@ -720,13 +721,59 @@ class IsokineticSprint:
 
     def refine_on_off(self, on_off: "SprintSolution", factor=2):
         """The on/off optimum solved again on a mesh ``factor`` times finer (each phase's intervals
-        multiplied), seeded by it: the mesh-convergence check of SPEC 5."""
+        multiplied), seeded by it: the mesh-convergence check of SPEC 5 (:meth:`remesh_on_off`)."""
         if int(factor) != factor or factor < 1:
             raise ValueError(f"factor must be a whole number >= 1, got {factor}.")
         if on_off.kind == SMOOTH:
             prob = IsokineticSprint(replace(self.settings, intervals=int(factor) * self.settings.intervals), self.model)
             return prob.solve_smooth_on_off(on_off)
-        return self.solve_on_off_continued(on_off, update_order=False, mesh_factor=int(factor))
+        return self.remesh_on_off(on_off, int(factor) * np.asarray(on_off.phase_layout()[1], int))
+
+    def rebalance_on_off(self, on_off: "SprintSolution"):
+        """The on/off optimum on the same number of intervals split over its phases in proportion to
+        their durations (one per collapsed phase), or ``on_off`` itself if its split is that already.
+        A continued point keeps the mesh split of the point it came from, so that its nodes sit where
+        the neighbour's did; over a sweep's walks the split drifts from the phases it meshes: in the
+        stored sweep up to 29 of 60 intervals sat in zero-length phases (standard 60 rpm) and single
+        intervals spanned 50 deg of crank angle (170 rpm)."""
+        durations, counts = on_off.phase_layout()
+        balanced = mesh_split(np.maximum(np.asarray(durations, float), 0.0), int(np.sum(counts)))
+        if np.array_equal(balanced, np.asarray(counts, int)):
+            return on_off
+        return self.remesh_on_off(on_off, balanced)
+
+    def remesh_on_off(self, on_off: "SprintSolution", counts):
+        """The on/off optimum (same switch order, this cadence) solved again with ``counts`` mesh
+        intervals per phase, in two stages: the phase durations held at the optimum's (the guess its
+        polynomials at the new nodes), then freed (collapsed phases stay held, as in continuation),
+        seeded by stage 1's nodes and multipliers.  In one stage, with the durations free, IPOPT
+        crawled from such guesses (standard 60 rpm rebalanced: dual infeasibility 1e-4 after 1000
+        iterations, regularisation 1e2-1e3); in two it took 38 + 20 iterations (7.9 s).  Stage 1's
+        summary is in the result's ``stages``; a failed stage is returned as it failed."""
+        events = on_off.solved_events()
+        durations = np.asarray(on_off.phase_layout()[0], float)
+        counts = np.asarray(counts, int)
+        if counts.shape != durations.shape or np.any(counts < 1):
+            raise ValueError(f"counts must give >= 1 interval to each of the {durations.size} phases, got {counts.tolist()}.")
+        P = self.period
+        if abs(on_off.period - P) > 1e-9 * P:
+            raise ValueError(f"the on/off solution is at {on_off.cadence_rpm:g} rpm, this problem at "
+                             f"{self.settings.cadence_rpm:g} rpm: continue it in cadence first (continue_on_off).")
+        durations = np.where(durations < 1e-7 * P, 1e-7 * P, durations)
+        held = self.build_on_off(events, layout=(durations, counts), frozen=tuple(range(durations.size)))
+        held.lift_phase_times = on_off.ocp.lift_phase_times
+        stage1 = self._solve("on_off", held, guess=_CycleGuess(on_off.solution, held.sprint_phase_guess, P),
+                             solver=self.remesh_solver)
+        if not stage1.success:
+            return stage1
+        tol = self.settings.collapsed_phase_tol
+        frozen = () if tol is None else tuple(int(k) for k in np.flatnonzero(durations < tol * P))
+        free = self.build_on_off(events, layout=(durations, counts), frozen=frozen)
+        free.lift_phase_times = held.lift_phase_times
+        out = self._solve("on_off", free, guess=_SamePhases(stage1.solution, range(durations.size)),
+                          solver=self.warm_solver, multipliers=stage1.multipliers)
+        out.stages = [dict(stage1.summary(), phase_durations="held")]
+        return out
 
     def solve_on_off_continued(self, source: "SprintSolution", intervals=None, update_order=True, mesh_factor=1):
         """On/off seeded by an on/off optimum of a neighbouring cadence (or Hatze rate): the same
@@ -1317,6 +1364,16 @@ class SprintSolution:
     def phase_layout(self):
         """(durations [s], mesh intervals) of the on/off phases (smooth on/off: its one phase)."""
         return ([ps.duration for ps in self.solution.phases], [ps.phase.intervals for ps in self.solution.phases])
+
+    def mesh_report(self):
+        """How the mesh intervals cover the cycle: their number, the largest one [crank deg], and how
+        many sit in collapsed phases (shorter than ``collapsed_phase_tol`` of the cycle)."""
+        durations, counts = (np.asarray(a, float) for a in self.phase_layout())
+        P, tol = self.period, self.problem.settings.collapsed_phase_tol or 0.0
+        collapsed = durations < tol * P
+        return {"intervals": int(counts.sum()),
+                "largest_interval_deg": float(np.max(durations / counts) * 360.0 / P),
+                "intervals_in_collapsed_phases": int(counts[collapsed].sum())}
 
     def solved_events(self):
         """The on/off events at their optimal times: (time [s], muscle index, +1 on / -1 off)."""

@@ -99,6 +99,14 @@ class SprintStudySettings:
     # where the on/off walk of a standard point fails: walk free STIM from the seed to the point's
     # cadence and solve on/off from it (_on_off_by_free_stim)
     free_stim_route: bool = True
+    # each point's on/off solved once more with its intervals split over its phases in proportion to
+    # their durations (IsokineticSprint.rebalance_on_off), each of its two stages capped at
+    # ``rebalance_max_iter``: the split a continued point inherits drifts over the walks (up to 29 of
+    # 60 intervals in zero-length phases, single intervals of 50 deg; at 160 rpm the re-simulation
+    # missed by +0.59 %, on the balanced mesh by -0.03 %).  A failed rebalance keeps the point's
+    # optimum on its inherited mesh and is recorded (``mesh_rebalance``)
+    balanced_mesh: bool = True
+    rebalance_max_iter: int = 400
 
     def __post_init__(self):
         unknown = [m for m in self.models if m not in MODELS]
@@ -113,6 +121,12 @@ class SprintStudySettings:
         for name in ("cadence_step_rpm", "smooth_cadence_step_rpm", "resimulation_tolerance"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}.")
+
+
+def point_args(settings: "SprintStudySettings", model, cadence):
+    """What ``solve_point`` gets for one (model, cadence) of a study."""
+    return {"model": model, "cadence_rpm": float(cadence), "intervals": settings.intervals,
+            "balanced_mesh": settings.balanced_mesh}
 
 
 def point_key(model, cadence):
@@ -134,7 +148,10 @@ def formulation(args):
     A stored point solved with another is solved again (seeded by itself) when a sweep meets it."""
     s = SprintSettings(cadence_rpm=args["cadence_rpm"], activation_dynamics=MODELS[args["model"]],
                        intervals=args["intervals"])
-    return {"intervals": s.intervals, "force_velocity_tails": s.linear_tails}
+    out = {"intervals": s.intervals, "force_velocity_tails": s.linear_tails}
+    if args.get("balanced_mesh"):  # absent in points solved before it existed (2026-12-17)
+        out["balanced_mesh"] = True
+    return out
 
 
 def stored_formulation(point):
@@ -199,6 +216,26 @@ def _on_off_by_free_stim(settings, seed, study):
                                        from_rpm=float(settings.cadence_rpm), seeded_by="free STIM")]
 
 
+def _rebalanced(on_off, settings, study):
+    """(on/off to keep, record) after :meth:`IsokineticSprint.rebalance_on_off`: the rebalanced
+    optimum if it converged, else ``on_off`` itself with the failed status on record."""
+    t0 = time.perf_counter()
+    before = on_off.mesh_report()
+    prob = IsokineticSprint(replace(settings, max_iter=study.rebalance_max_iter), on_off.problem.model)
+    new = prob.rebalance_on_off(on_off)
+    record = {"before": dict(before, on_off_power_W=on_off.mean_power_legs), "time_s": None}
+    if new is on_off:
+        record.update(status="already balanced", time_s=time.perf_counter() - t0)
+        return on_off, record
+    record["stages"] = getattr(new, "stages", []) + [new.summary()]
+    record.update(status=new.status, time_s=time.perf_counter() - t0)
+    if not new.success:
+        return on_off, record
+    record["after"] = dict(new.mesh_report(), on_off_power_W=new.mean_power_legs)
+    new.order_history = getattr(on_off, "order_history", None)
+    return new, record
+
+
 def solve_point(args, seed=None, study: "SprintStudySettings | None" = None):
     """One (model, cadence): a JSON-serialisable dict with powers, on/off angles and trajectories."""
     study = study or SprintStudySettings()
@@ -207,9 +244,12 @@ def solve_point(args, seed=None, study: "SprintStudySettings | None" = None):
                               intervals=args["intervals"])
     out = {"model": args["model"], "cadence_rpm": args["cadence_rpm"], "period_s": settings.period,
            "seeded_by": seed.get("key") if seed else None, "formulation": formulation(args)}
-    if seed and seed.get("key") == point_key(args["model"], args["cadence_rpm"]):
+    itself = bool(seed and seed.get("key") == point_key(args["model"], args["cadence_rpm"]))
+    if itself:
         out["replaces"] = {"formulation": stored_formulation(seed),
                            **{k: seed.get(k) for k in ("on_off_power_W", "resimulated_on_off_power_W", "free_power_W")}}
+        # where the point came from stays with it (its branch, its homotopy: hatze_rate_table)
+        out.update({k: seed[k] for k in ("other_branch", "branch_of", "smooth_switches") if k in seed})
     found = None
     if seed is not None and seed.get("success") and "on_off_seed" in seed:
         found = _on_off_from_seed(args, settings, seed, study)
@@ -219,7 +259,7 @@ def solve_point(args, seed=None, study: "SprintStudySettings | None" = None):
         if not on_off.success and study.free_stim_route and seed["model"] == args["model"] == "standard":
             prob, on_off, more = _on_off_by_free_stim(settings, seed, study)
             steps, route = steps + more, "continued, then from free STIM walked"
-        out["continuation"] = steps
+        out["continuation"] = (seed.get("continuation", []) if itself else []) + steps
         if not on_off.success:
             out.update(success=False, status=f"on/off ({route} from {seed.get('key')}): {on_off.status}",
                        time_s=time.perf_counter() - t0)
@@ -237,7 +277,11 @@ def solve_point(args, seed=None, study: "SprintStudySettings | None" = None):
         if not on_off.success:
             out.update(success=False, status=f"on/off: {on_off.status}", time_s=time.perf_counter() - t0)
             return out
-    out.update({"on_off_status": on_off.status, "order_updates": on_off.order_history})
+    out.update({"on_off_status": on_off.status, "order_updates": getattr(on_off, "order_history", None)})
+    if args.get("balanced_mesh") and not is_smooth(on_off):
+        on_off, out["mesh_rebalance"] = _rebalanced(on_off, settings, study)
+        _log(f"    {args['model']} {args['cadence_rpm']:g} rpm, mesh rebalanced: {out['mesh_rebalance']['status']}")
+    out["mesh"] = on_off.mesh_report()
     # the bound with its own budget (continuation steps have fewer); if it fails the on/off optimum
     # stands, without a bound
     bound = None
@@ -285,7 +329,7 @@ def run_study(settings: SprintStudySettings, out="results/van_soest", executor=N
     out = Path(out)
     # the first point to run is the one nearest 120 rpm (solved from the reference guess); the rest
     # follow outwards, each continued from its nearest solved neighbour
-    points = [(point_key(m, c), {"model": m, "cadence_rpm": float(c), "intervals": settings.intervals})
+    points = [(point_key(m, c), point_args(settings, m, c))
               for m in settings.models for c in sorted(settings.cadences_rpm, key=lambda c: abs(c - 120.0))]
     log(f"sprint study: {len(points)} point(s) ({', '.join(settings.models)}; "
         f"{', '.join(f'{c:g}' for c in settings.cadences_rpm)} rpm), {settings.workers} worker(s)")
@@ -300,7 +344,7 @@ def run_study(settings: SprintStudySettings, out="results/van_soest", executor=N
                              f"(e.g. standard_200rpm).")
         seeds = {k: seed for k, _ in points}
     own = dict(points)
-    stored = stored_points(out / "points", settings.intervals)  # this formulation's, from earlier runs
+    stored = stored_points(out / "points", settings)  # this formulation's, from earlier runs
     if solve_missing:
         # stored points outside this run seed it too: one new cadence continues from its stored
         # neighbour instead of a cold start
@@ -331,15 +375,15 @@ def run_study(settings: SprintStudySettings, out="results/van_soest", executor=N
     return summary
 
 
-def stored_points(folder, intervals):
-    """{key: (args, point)} of every point stored in ``folder`` whose formulation is that of a
-    study on ``intervals`` mesh intervals (solved or failed; other formulations left out)."""
+def stored_points(folder, settings: SprintStudySettings):
+    """{key: (args, point)} of every point stored in ``folder`` whose formulation is that of the
+    study ``settings`` (solved or failed; other formulations left out)."""
     found = {}
     for f in sorted(Path(folder).glob("*.json")):
         r = load_point(folder, f.stem)
         if not r or r.get("model") not in MODELS or r.get("cadence_rpm") is None:
             continue
-        args = {"model": r["model"], "cadence_rpm": float(r["cadence_rpm"]), "intervals": intervals}
+        args = point_args(settings, r["model"], r["cadence_rpm"])
         if is_current(args, r):
             found[f.stem] = (args, r)
     return found
@@ -370,7 +414,7 @@ def follow_branch(settings: SprintStudySettings, start_key, out="results/van_soe
             if stored and stored.get("success") and stored.get("branch_of") == start_key:
                 seed = stored  # walked by an earlier run: resume from it
                 continue
-            args = {"model": model, "cadence_rpm": float(c), "intervals": settings.intervals}
+            args = point_args(settings, model, c)
             r = solve_point(args, seed=seed, study=settings)
             r["key"] = key
             better = r.get("success") and (not (stored and stored.get("success"))
@@ -454,7 +498,7 @@ def hatze_rate_table(point):
         label = str(st.get("hatze_m", ""))
         c = point.get("cadence_rpm")
         # phases at the end (hard switches at the point's own cadence, seeded by the smooth optimum)
-        exact = (st.get("formulation") == "on_off" and not label and c is not None
+        exact = (st.get("formulation") == "on_off" and not label and c is not None and "from_formulation" not in st
                  and st.get("cadence_rpm") == st.get("from_rpm") == c)
         if not (label or exact) or not st.get("success"):
             continue

@@ -124,6 +124,49 @@ def test_mesh_doubling(solved):
     assert fine.mean_power == pytest.approx(res["on_off"].mean_power, rel=5e-3)
 
 
+def test_a_drifted_mesh_split_is_rebalanced_in_two_stages(solved):
+    """The on/off optimum moved onto a skewed split (half the longest phase's intervals given to the
+    shortest phase, as continuation leaves them), then rebalanced: intervals in proportion to the
+    phase durations, the durations held in stage 1, and the same power and re-simulation within
+    SPEC 5's 0.5 %."""
+    from problems.sprint import mesh_split
+
+    prob, res = solved
+    on_off = res["on_off"]
+    durations, counts = (np.asarray(a) for a in on_off.phase_layout())
+    skewed = counts.copy()
+    longest, shortest = int(np.argmax(durations)), int(np.argmin(durations))
+    moved = counts[longest] // 2
+    skewed[longest] -= moved
+    skewed[shortest] += moved
+    drifted = prob.remesh_on_off(on_off, skewed)
+    assert drifted.success, drifted.status
+    assert drifted.phase_layout()[1] == skewed.tolist()
+    assert drifted.stages[0]["phase_durations"] == "held"
+    balanced = prob.rebalance_on_off(drifted)
+    assert balanced.success, balanced.status
+    d = np.asarray(drifted.phase_layout()[0])
+    assert balanced.phase_layout()[1] == mesh_split(d, int(skewed.sum())).tolist()
+    assert balanced.mesh_report()["largest_interval_deg"] < drifted.mesh_report()["largest_interval_deg"]
+    assert balanced.mean_power == pytest.approx(on_off.mean_power, rel=5e-3)
+    assert balanced.resimulate() == pytest.approx(balanced.mean_power, rel=5e-3)
+    with pytest.raises(ValueError, match="counts"):
+        prob.remesh_on_off(on_off, counts[:-1])
+
+
+def test_a_balanced_split_is_kept_without_a_solve():
+    from problems.sprint import mesh_split
+
+    class Balanced:
+        def phase_layout(self):
+            d = [0.1, 0.0, 0.3, 0.1]
+            return d, mesh_split(d, 20).tolist()
+
+    prob = IsokineticSprint.__new__(IsokineticSprint)  # no solve may happen: nothing is built
+    sol = Balanced()
+    assert prob.rebalance_on_off(sol) is sol
+
+
 def test_stored_on_off_reproduces_the_solution(solved):
     """What a sweep point hands its neighbours (JSON samples) is the optimum it stores."""
     import json

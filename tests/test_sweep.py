@@ -312,12 +312,18 @@ def test_the_study_solves_a_point_of_another_formulation_again_from_itself(tmp_p
     from problems.sweep import write_point
 
     r = json.loads((Path(__file__).parent.parent / "results" / "van_soest" / "points" / "standard_120rpm.json").read_text())
-    args = {"model": "standard", "cadence_rpm": 130.0, "intervals": 60}
-    assert sprint_study.formulation(args) == {"intervals": 60, "force_velocity_tails": True}
+    settings = sprint_study.SprintStudySettings(cadences_rpm=(120.0, 130.0), models=("standard",), workers=1)
+    args = sprint_study.point_args(settings, "standard", 130.0)
+    assert sprint_study.formulation(args) == {"intervals": 60, "force_velocity_tails": True, "balanced_mesh": True}
     legacy = {k: v for k, v in r.items() if k != "formulation"}
     assert sprint_study.stored_formulation(legacy)["force_velocity_tails"] is False
     assert not sprint_study.is_current(args, dict(legacy, cadence_rpm=130.0))
     assert not sprint_study.is_current(dict(args, intervals=120), dict(r, formulation=sprint_study.formulation(args)))
+    # a point solved before the meshes were rebalanced is of another formulation, and current for
+    # a study that does not rebalance
+    unbalanced = dict(r, formulation={"intervals": 60, "force_velocity_tails": True})
+    assert not sprint_study.is_current(args, unbalanced)
+    assert sprint_study.is_current(dict(args, balanced_mesh=False), unbalanced)
     (tmp_path / "points").mkdir()
     write_point(tmp_path / "points", "standard_120rpm", dict(r, formulation=sprint_study.formulation(args)))
     write_point(tmp_path / "points", "standard_130rpm", dict(legacy, cadence_rpm=130.0, key="standard_130rpm"))
@@ -328,7 +334,6 @@ def test_the_study_solves_a_point_of_another_formulation_again_from_itself(tmp_p
         return dict(r, cadence_rpm=args["cadence_rpm"], formulation=sprint_study.formulation(args))
 
     monkeypatch.setattr(sprint_study, "solve_point", solve)
-    settings = sprint_study.SprintStudySettings(cadences_rpm=(120.0, 130.0), models=("standard",), workers=1)
     sprint_study.run_study(settings, tmp_path, executor=ThreadPoolExecutor(1), log=lambda *a: None)
     assert seeds == [(130.0, "standard_130rpm")]
 
@@ -381,7 +386,8 @@ def test_a_one_cadence_run_keeps_the_stored_sweep_in_the_tables(tmp_path, monkey
     from problems.sweep import write_point
 
     r = json.loads((Path(__file__).parent.parent / "results" / "van_soest" / "points" / "standard_120rpm.json").read_text())
-    f60 = sprint_study.formulation({"model": "standard", "cadence_rpm": 120.0, "intervals": 60})
+    settings = sprint_study.SprintStudySettings(cadences_rpm=(125.0,), models=("standard",), workers=1)
+    f60 = sprint_study.formulation(sprint_study.point_args(settings, "standard", 120.0))
     (tmp_path / "points").mkdir()
     for c, form in ((110.0, f60), (120.0, f60), (140.0, dict(f60, intervals=120))):
         write_point(tmp_path / "points", f"standard_{c:g}rpm", dict(r, cadence_rpm=c, formulation=form,
@@ -393,7 +399,6 @@ def test_a_one_cadence_run_keeps_the_stored_sweep_in_the_tables(tmp_path, monkey
         return dict(r, cadence_rpm=args["cadence_rpm"], formulation=sprint_study.formulation(args), on_off_power_W=1.0)
 
     monkeypatch.setattr(sprint_study, "solve_point", solve)
-    settings = sprint_study.SprintStudySettings(cadences_rpm=(125.0,), models=("standard",), workers=1)
     summary = sprint_study.run_study(settings, tmp_path, executor=ThreadPoolExecutor(1), log=lambda *a: None)
     assert seeds == [(125.0, "standard_120rpm")]
     table = pd.read_csv(tmp_path / "power_cadence.csv")
