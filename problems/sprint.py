@@ -1527,24 +1527,65 @@ class SprintSolution:
     def resimulate(self):
         """Mean crank power [W, one leg] of the optimal STIM applied to the exact model (hard
         switches for on/off, interval-wise constant STIM for free), integrated by scipy Radau over one
-        cycle from the solution's initial state."""
+        cycle from the solution's initial state (single shooting: local errors of the collocation
+        grow along the cycle as fast as the orbit is unstable, :meth:`cycle_multipliers`)."""
         prob, sol = self.problem, self.solution
-        n, P = prob.n, prob.period
         x0 = self.state_at(sol.phases[0].start_time)
         if self.kind == SMOOTH:  # hard switches at the optimal angles: SPEC 4.2's check of smooth on/off
             return prob.forward_power(self.on_off_angles(), cycles=1, x0=x0)
-        segs = []
-        for ps in sol.phases:
+        _, work = prob.integrate_exact(x0, [seg for _, segs in self._stim_segments() for seg in segs])
+        return work / prob.period
+
+    def _stim_segments(self):
+        """Per phase of positive length: (its solution, [(t_start, t_end, STIM)]) of constant STIM."""
+        n = self.problem.n
+        out = []
+        for ps in self.solution.phases:
             if ps.duration <= 1e-12:
                 continue
             if "stim" in ps.names:
                 edges = ps.start_time + np.linspace(0, ps.duration, ps.phase.intervals + 1)
-                segs += [(a, b, np.ravel(ps.interpolate("stim", 0.5 * (a + b)))) for a, b in zip(edges[:-1], edges[1:])]
+                segs = [(a, b, np.ravel(ps.interpolate("stim", 0.5 * (a + b)))) for a, b in zip(edges[:-1], edges[1:])]
             else:
                 pat = np.asarray(pattern_of_phases(self.ocp.sprint_events, n)[ps.phase.index])
-                segs.append((ps.start_time, ps.start_time + ps.duration, pat))
-        _, work = prob.integrate_exact(x0, segs)
-        return work / P
+                segs = [(ps.start_time, ps.start_time + ps.duration, pat)]
+            out.append((ps, segs))
+        return out
+
+    def resimulate_by_phase(self):
+        """Mean crank power [W, one leg] with each phase of the cycle re-simulated (exact model,
+        scipy Radau, hard switches) from this solution's own state at the phase's start (multiple
+        shooting): the collocation's local accuracy, apart from how errors grow along the cycle."""
+        if self.kind == SMOOTH:
+            raise ValueError("resimulate_by_phase needs phases (on/off with hard switches, or free STIM); "
+                             "this is a smooth on/off solution.")
+        prob = self.problem
+        work = sum(prob.integrate_exact(self.state_at(ps.start_time), segs)[1] for ps, segs in self._stim_segments())
+        return work / prob.period
+
+    def cycle_multipliers(self, rel_step=1e-6):
+        """Floquet multipliers of the optimum's periodic orbit under its own STIM in the exact model:
+        the eigenvalues of the one-cycle map's Jacobian (monodromy matrix, forward differences of
+        scipy Radau over the cycle) in (foot angle, foot velocity, l_CE, gamma/c), largest modulus
+        first.  Beyond 1 the orbit is open-loop unstable: a perturbation grows by that factor per
+        revolution, and so does a re-simulation's departure from it (:meth:`resimulate`)."""
+        if self.kind == SMOOTH:
+            raise ValueError("cycle_multipliers needs phases; this is a smooth on/off solution.")
+        prob = self.problem
+        segs = [seg for _, ss in self._stim_segments() for seg in ss]
+        x0 = self.state_at(self.solution.phases[0].start_time)
+        f0 = prob.integrate_exact(x0, segs)[0]
+        lopt = prob.model.muscles.optimal_fiber_length
+        scale = np.concatenate([[1.0, 10.0], lopt, np.ones(len(x0) - 2 - prob.n)])
+        dim = 2 + prob.n * (2 if prob.settings.activation_dynamics else 1)  # gamma/c: no state where STIM acts on q
+        M = np.zeros((dim, dim))
+        for j in range(dim):
+            h = rel_step * scale[j]
+            x = x0.copy()
+            x[j] += h
+            M[:, j] = (prob.integrate_exact(x, segs)[0][:dim] - f0[:dim]) / h
+        mu = np.linalg.eigvals(M)
+        return mu[np.argsort(-np.abs(mu))]
 
     def summary(self):
         s = self.solution

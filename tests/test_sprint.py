@@ -1,4 +1,6 @@
 """Isokinetic sprint pedalling (van Soest & Casius 2000) at 120 rpm: SPEC 5 properties of the optimum."""
+import json
+
 import numpy as np
 import pytest
 
@@ -77,6 +79,38 @@ def test_forward_simulation_from_its_own_start_reaches_the_optimal_power(solved)
     prob, res = solved
     on_off = res["on_off"]
     assert prob.forward_power(on_off.on_off_angles(), cycles=3) == pytest.approx(on_off.mean_power, rel=5e-3)
+
+
+def test_the_optimal_cycle_is_stable_and_reproduced_phase_by_phase(solved):
+    """Standard model: each phase re-simulated from the optimum's own state reproduces the power
+    within 0.5 %, and the orbit is open-loop stable (every Floquet multiplier inside the unit
+    circle), which is why the one-cycle re-simulation and the paper's settling check agree."""
+    _, res = solved
+    on_off = res["on_off"]
+    assert on_off.resimulate_by_phase() == pytest.approx(on_off.mean_power, rel=5e-3)
+    mu = on_off.cycle_multipliers()
+    assert mu.size == 2 + 2 * 8 and np.all(np.diff(np.abs(mu)) <= 1e-12)
+    assert np.abs(mu[0]) < 1.0
+
+
+def test_the_upper_branch_without_activation_dynamics_is_open_loop_unstable():
+    """The stored 150 rpm optimum of the model without activation dynamics (upper branch): its
+    phases re-simulate within 0.5 %, one cycle from its start does not, because its orbit is
+    unstable (a multiplier beyond 1: a local error grows along the cycle)."""
+    from pathlib import Path
+
+    from problems.sprint import StoredOnOff
+
+    d = json.loads((Path(__file__).parent.parent / "results" / "van_soest" / "points"
+                    / "no_activation_dynamics_150rpm.json").read_text())
+    prob = IsokineticSprint(SprintSettings(cadence_rpm=150.0, activation_dynamics=False))
+    sol = prob.solve_on_off_continued(StoredOnOff.from_dict(d["on_off_seed"]), update_order=False)
+    assert sol.success, sol.status
+    single, multiple = sol.resimulate(), sol.resimulate_by_phase()
+    assert multiple == pytest.approx(sol.mean_power, rel=5e-3)
+    assert abs(single / sol.mean_power - 1) > 5e-3
+    mu = sol.cycle_multipliers()
+    assert mu.size == 2 + 8 and np.abs(mu[0]) > 1.0
 
 
 def test_a_pattern_that_overextends_the_leg_stops_the_forward_simulation():
@@ -411,7 +445,10 @@ def test_hatze_rate_table_reads_the_homotopy_steps_of_a_point():
              {"hatze_m": "22.5 1/s", "success": True, "mean_power_W": 1442.0},
              {"hatze_m": "gamma = c STIM", "success": True, "mean_power_W": 1500.0},
              {"formulation": "on_off", "cadence_rpm": 125.0, "from_rpm": 120.0, "success": True, "mean_power_W": 1.0},
-             {"formulation": "on_off", "cadence_rpm": 120.0, "from_rpm": 120.0, "success": True, "mean_power_W": 1501.0}]
+             {"formulation": "on_off", "cadence_rpm": 120.0, "from_rpm": 120.0, "success": True, "mean_power_W": 1501.0},
+             # the point solved again from itself (another formulation): not a step of the homotopy
+             {"formulation": "on_off", "cadence_rpm": 120.0, "from_rpm": 120.0, "success": True, "mean_power_W": 1502.0,
+              "from_formulation": {"intervals": 60}}]
     t = hatze_rate_table({"success": True, "cadence_rpm": 120.0, "continuation": steps})
     assert list(t.on_off_power_W) == [1296.0, 1442.0, 1500.0, 1501.0]
     assert list(t.switches) == ["smooth"] * 3 + ["hard (phases)"]

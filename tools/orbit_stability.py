@@ -1,0 +1,108 @@
+"""Open-loop stability of the stored sprint optima (results/van_soest/points) and what it does to
+their re-simulation.
+
+For each stored on/off point (phases), solved again at its own cadence from its stored seed (the
+same NLP, started at the optimum): the mean crank power re-simulated in the exact model by single
+shooting over one cycle (``SprintSolution.resimulate``, the check of SPEC 5) and by multiple
+shooting, each phase from the optimum's own state (``resimulate_by_phase``), and the Floquet
+multipliers of the periodic orbit under the optimal STIM (``cycle_multipliers``).  Writes
+``orbit_stability.csv`` and ``orbit_stability.png`` next to the points folder.
+
+Run: .venv/bin/python tools/orbit_stability.py [--folder results/van_soest] [--workers 2]
+(about 10 min for the 38 committed points on 2 cores).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+
+def analyse(path):
+    from problems.sprint import IsokineticSprint, SprintSettings, StoredOnOff
+    from problems.sprint_study import MODELS
+
+    d = json.loads(Path(path).read_text())
+    seed = d.get("on_off_seed")
+    if not d.get("success") or seed is None or seed.get("formulation", "phases") != "phases":
+        return None
+    prob = IsokineticSprint(SprintSettings(cadence_rpm=d["cadence_rpm"], activation_dynamics=MODELS[d["model"]]))
+    sol = prob.solve_on_off_continued(StoredOnOff.from_dict(seed), update_order=False)
+    row = {"model": d["model"], "cadence_rpm": d["cadence_rpm"], "status": sol.status}
+    if not sol.success:
+        return row
+    p = sol.mean_power
+    mu = sol.cycle_multipliers()
+    legs = prob.settings.legs
+    row.update({"on_off_power_W": legs * p, "stored_on_off_power_W": d["on_off_power_W"],
+                "single_shooting_power_W": legs * sol.resimulate(),
+                "multiple_shooting_power_W": legs * sol.resimulate_by_phase(),
+                "largest_floquet_multiplier": float(np.abs(mu[0])),
+                "second_floquet_multiplier": float(np.abs(mu[1]))})
+    row["single_shooting_error"] = row["single_shooting_power_W"] / row["on_off_power_W"] - 1
+    row["multiple_shooting_error"] = row["multiple_shooting_power_W"] / row["on_off_power_W"] - 1
+    return row
+
+
+def figure(table, out):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 3.8))
+    for model, g in table.groupby("model"):
+        g = g.sort_values("cadence_rpm")
+        a.semilogy(g.cadence_rpm, g.largest_floquet_multiplier, "o-", label=model.replace("_", " "))
+        line, = b.plot(g.cadence_rpm, 100 * g.single_shooting_error, "o-", label=f"{model.replace('_', ' ')}: one cycle")
+        b.plot(g.cadence_rpm, 100 * g.multiple_shooting_error, "x--", color=line.get_color(),
+               label=f"{model.replace('_', ' ')}: phase by phase")
+    a.axhline(1.0, color="k", lw=0.8)
+    a.set(xlabel="cadence [rpm]", ylabel="largest |Floquet multiplier|",
+          title="open-loop stability of the optimal cycle")
+    for y in (-0.5, 0.5):
+        b.axhline(y, color="k", lw=0.8, ls=":")
+    b.set(xlabel="cadence [rpm]", ylabel="re-simulated − NLP power [%]", title="re-simulation, exact model")
+    a.legend(fontsize=8)
+    b.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+
+
+def main(folder="results/van_soest", workers=2):
+    folder = Path(folder)
+    paths = sorted((folder / "points").glob("*.json"))
+    rows, t0 = [], time.perf_counter()
+    with ProcessPoolExecutor(workers) as ex:
+        futures = {ex.submit(analyse, p): p for p in paths}
+        for k, fut in enumerate(as_completed(futures), 1):
+            try:
+                row = fut.result()
+            except Exception as exc:  # one bad point does not stop the others
+                row = {"model": None, "cadence_rpm": None, "status": f"{type(exc).__name__}: {exc}"}
+                print(f"  {futures[fut].stem}: {row['status']}")
+            if row is not None:
+                rows.append(row)
+                mu = row.get("largest_floquet_multiplier")
+                print(f"[{k:3d}/{len(paths)}] {futures[fut].stem}: " +
+                      (f"|mu| {mu:.3g}, one cycle {100 * row['single_shooting_error']:+.2f} %, phase by phase "
+                       f"{100 * row['multiple_shooting_error']:+.3f} %" if mu is not None else row["status"])
+                      + f"  ({time.perf_counter() - t0:.0f} s)", flush=True)
+    table = pd.DataFrame(rows).sort_values(["model", "cadence_rpm"])
+    table.to_csv(folder / "orbit_stability.csv", index=False, float_format="%.6g")
+    figure(table.dropna(subset=["largest_floquet_multiplier"]), folder / "orbit_stability.png")
+    print(f"wrote {folder / 'orbit_stability.csv'} and orbit_stability.png")
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--folder", default="results/van_soest")
+    ap.add_argument("--workers", type=int, default=2)
+    a = ap.parse_args()
+    main(a.folder, a.workers)
