@@ -505,6 +505,8 @@ def test_the_model_without_activation_dynamics_steps_in_cadence_from_its_phases(
     from problems.sprint import _CycleGuess
     ocp, guess, _ = prob.continued_problem(sol)
     tr = Transcription(ocp, "MX")
-    assert tr.constraint_violation(tr.initial_guess(guess)) < 1e-6
+    # a few 1e-6 (since the stored point's mesh was rebalanced: 2.9e-6 in one force equilibrium,
+    # in F_max units), five orders of magnitude below the polynomials' start
+    assert tr.constraint_violation(tr.initial_guess(guess)) < 1e-5
     polynomials = _CycleGuess(sol.solution, ocp.sprint_phase_guess, prob.period)
     assert tr.constraint_violation(tr.initial_guess(polynomials)) > 1.0
