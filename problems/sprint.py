@@ -760,22 +760,35 @@ class IsokineticSprint:
             raise ValueError(f"the on/off solution is at {on_off.cadence_rpm:g} rpm, this problem at "
                              f"{self.settings.cadence_rpm:g} rpm: continue it in cadence first (continue_on_off).")
         durations = np.where(durations < 1e-7 * P, 1e-7 * P, durations)
-        held = self.build_on_off(events, layout=(durations, counts), frozen=tuple(range(durations.size)))
-        held.lift_phase_times = on_off.ocp.lift_phase_times
-        stage1 = self._solve("on_off", held, guess=_CycleGuess(on_off.solution, held.sprint_phase_guess, P),
-                             solver=self.remesh_solver)
+        return self._held_then_freed(events, durations, counts, on_off.ocp.lift_phase_times,
+                                     lambda ocp: _CycleGuess(on_off.solution, ocp.sprint_phase_guess, P))
+
+    def _held_then_freed(self, events, durations, counts, lift, guess, multipliers=None):
+        """On/off in two stages: every phase duration held at ``durations`` [s] (what is left to find
+        is the periodic response to fixed switch times), then freed (collapsed phases stay held),
+        seeded by stage 1's nodes and multipliers.  ``guess``: the guess of a problem (a function of
+        it); ``multipliers``: a warm start of stage 1 (same layout)."""
+        P = self.period
+        held = self.build_on_off(events, layout=(durations, counts), frozen=tuple(range(len(durations))))
+        held.lift_phase_times = lift
+        if multipliers is not None and self.warm_solver.accepts(held, multipliers):
+            stage1 = self._solve("on_off", held, guess=guess(held), solver=self.warm_solver, multipliers=multipliers)
+        else:
+            stage1 = self._solve("on_off", held, guess=guess(held), solver=self.remesh_solver)
+        stage1.stages = []
         if not stage1.success:
             return stage1
         tol = self.settings.collapsed_phase_tol
-        frozen = () if tol is None else tuple(int(k) for k in np.flatnonzero(durations < tol * P))
+        frozen = () if tol is None else tuple(int(k) for k in np.flatnonzero(np.asarray(durations) < tol * P))
         free = self.build_on_off(events, layout=(durations, counts), frozen=frozen)
-        free.lift_phase_times = held.lift_phase_times
-        out = self._solve("on_off", free, guess=_SamePhases(stage1.solution, range(durations.size)),
+        free.lift_phase_times = lift
+        out = self._solve("on_off", free, guess=_SamePhases(stage1.solution, range(len(durations))),
                           solver=self.warm_solver, multipliers=stage1.multipliers)
         out.stages = [dict(stage1.summary(), phase_durations="held")]
         return out
 
-    def solve_on_off_continued(self, source: "SprintSolution", intervals=None, update_order=True, mesh_factor=1):
+    def solve_on_off_continued(self, source: "SprintSolution", intervals=None, update_order=True, mesh_factor=1,
+                               durations_held_first=False):
         """On/off seeded by an on/off optimum of a neighbouring cadence (or Hatze rate): the same
         switch order at the same crank angles, the cycle stretched to this period.  Its guess is
         off only by the change of cadence, where the free optimum's longest on-intervals are off
@@ -786,10 +799,21 @@ class IsokineticSprint:
         dynamics (an off muscle recoils at ~1000 l_opt/s) six walk steps seeded that way ran out of
         400 iterations where the same steps from the nodes converged in 7-54.  (A finer mesh,
         ``mesh_factor`` > 1, puts nodes between the old ones: there the polynomials are the better
-        guess.)"""
+        guess.)  ``durations_held_first``: in two stages (:meth:`remesh_on_off`'s), the phase
+        durations first held at the source's, stretched to this period: continue_on_off's retry of
+        a failed step (120 -> 130 rpm: 400 iterations without convergence in one stage, 15 + 25 in
+        two; where one stage converges it is the faster: 85 against 381 + 57 iterations at
+        150 -> 160 rpm without activation dynamics)."""
         ocp, guess, source = self.continued_problem(source, mesh_factor)
         lam = getattr(source, "multipliers", None) if mesh_factor == 1 else None
-        if lam is not None and self.warm_solver.accepts(ocp, lam):
+        if durations_held_first:
+            r = self.period / source.period
+            durations, counts = (np.asarray(a, float) for a in source.phase_layout())
+            durations = np.where(durations < 1e-7 * source.period, 1e-7 * source.period, durations) * r
+            sol = self._held_then_freed(ocp.sprint_events, durations, counts.astype(int), ocp.lift_phase_times,
+                                        lambda held: _CycleGuess(source.solution, held.sprint_phase_guess, self.period,
+                                                                 time_scale=r), multipliers=lam)
+        elif lam is not None and self.warm_solver.accepts(ocp, lam):
             # no cold retry after a failed warm one: 105 rpm failed both ways (400 iterations each)
             sol = self._solve("on_off", ocp, guess=guess, solver=self.warm_solver, multipliers=lam)
         else:
@@ -865,13 +889,20 @@ class IsokineticSprint:
 
 
 def continue_on_off(settings: SprintSettings, source, step_rpm=5.0, model=None, log=None, min_step_rpm=None,
-                    update_order=True, smooth_step_rpm=None, hard_switches=False, conversion_settings=None):
+                    update_order=True, smooth_step_rpm=None, hard_switches=False, conversion_settings=None,
+                    retry_held=False):
     """On/off at ``settings.cadence_rpm`` by continuation in cadence from ``source`` (an on/off
     SprintSolution or StoredOnOff at another cadence) in steps of at most ``step_rpm``, halved
     after a failed step down to ``min_step_rpm`` (default step / 8; smooth switches: down to
     ``smooth_step_rpm`` / 8) and doubled again after a converged one.  Returns (problem, solution,
     steps); when even the smallest step fails, that failed solution is returned (marked failed).
-    ``update_order``: the order update of collapsed phases at the last step.  Measured in the
+    ``update_order``: the order update of collapsed phases at the last step.  ``retry_held``: a
+    failed step of phases is tried once more in two stages, the phase durations held first
+    (:meth:`IsokineticSprint.solve_on_off_continued`'s ``durations_held_first``), before its step
+    is halved.  Off by default: it rescued 120 -> 130 and 130 -> 140 rpm in 10 rpm steps (15 + 25,
+    188 + 26 iterations after 400 in one stage), but 5 rpm steps walk 120 -> 140 in 9 s against
+    96 s, and where the switch order changes (200 -> 205 rpm) it fails too, at the cost of another
+    solve.  Measured in the
     committed sweep from 120 rpm: every 5 rpm step up to 155 converged; 155 -> 160, 120 -> 115 and
     110 -> 105 failed in 400 iterations, and smaller steps (down to 1.25 rpm) converged.
     A smooth source walks in steps of at most ``smooth_step_rpm`` (default ``step_rpm``).  (A
@@ -906,7 +937,15 @@ def continue_on_off(settings: SprintSettings, source, step_rpm=5.0, model=None, 
         last = abs(c_next - target) < 1e-9
         sol = (prob.solve_smooth_on_off(source) if is_smooth(source)
                else prob.solve_on_off_continued(source, update_order=update_order and last))
+        if retry_held and not sol.success and not is_smooth(source):
+            # the same step once more in two stages, phase durations held first, before halving
+            steps.append(dict(sol.summary(), cadence_rpm=float(c_next), from_rpm=float(c)))
+            if log:
+                log(f"    on/off {c_next:g} rpm from {c:g}: {sol.status}; again with the phase durations held first")
+            sol = prob.solve_on_off_continued(source, update_order=update_order and last, durations_held_first=True)
         info = dict(sol.summary(), cadence_rpm=float(c_next), from_rpm=float(c))
+        if getattr(sol, "stages", None):
+            info["stages"] = sol.stages
         if sol.success and not is_smooth(sol):
             info["shortest_phase_of_cycle"] = min(ps.duration for ps in sol.solution.phases) / prob.period
         steps.append(info)

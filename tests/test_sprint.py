@@ -188,6 +188,23 @@ def test_a_drifted_mesh_split_is_rebalanced_in_two_stages(solved):
         prob.remesh_on_off(on_off, counts[:-1])
 
 
+def test_a_ten_rpm_step_holds_the_phase_durations_first():
+    """From the stored 120 rpm point to 130 rpm in one step, in two stages (the phase durations
+    stretched and held, then freed): the stored 130 rpm optimum within 0.1 %."""
+    from pathlib import Path
+
+    from problems.sprint import StoredOnOff
+
+    points = Path(__file__).parent.parent / "results" / "van_soest" / "points"
+    seed = StoredOnOff.from_dict(json.loads((points / "standard_120rpm.json").read_text())["on_off_seed"])
+    target = json.loads((points / "standard_130rpm.json").read_text())
+    prob = IsokineticSprint(SprintSettings(cadence_rpm=130.0, max_iter=400))
+    sol = prob.solve_on_off_continued(seed, update_order=False, durations_held_first=True)
+    assert sol.success, sol.status
+    assert sol.stages[0]["phase_durations"] == "held" and sol.stages[0]["success"]
+    assert sol.mean_power_legs == pytest.approx(target["on_off_power_W"], rel=1e-3)
+
+
 def test_a_balanced_split_is_kept_without_a_solve():
     from problems.sprint import mesh_split
 
