@@ -748,7 +748,7 @@ class IsokineticSprint:
         polynomials at the new nodes), then freed (collapsed phases stay held, as in continuation),
         seeded by stage 1's nodes and multipliers.  In one stage, with the durations free, IPOPT
         crawled from such guesses (standard 60 rpm rebalanced: dual infeasibility 1e-4 after 1000
-        iterations, regularisation 1e2-1e3); in two it took 38 + 20 iterations (7.9 s).  Stage 1's
+        iterations, regularisation 1e2-1e3); in two it took 38 + 20 iterations (8 s).  Stage 1's
         summary is in the result's ``stages``; a failed stage is returned as it failed."""
         events = on_off.solved_events()
         durations = np.asarray(on_off.phase_layout()[0], float)
@@ -810,7 +810,7 @@ class IsokineticSprint:
             r = self.period / source.period
             durations, counts = (np.asarray(a, float) for a in source.phase_layout())
             durations = np.where(durations < 1e-7 * source.period, 1e-7 * source.period, durations) * r
-            sol = self._held_then_freed(ocp.sprint_events, durations, counts.astype(int), ocp.lift_phase_times,
+            sol = self._held_then_freed(ocp.sprint_events, durations, mesh_factor * counts.astype(int), ocp.lift_phase_times,
                                         lambda held: _CycleGuess(source.solution, held.sprint_phase_guess, self.period,
                                                                  time_scale=r), multipliers=lam)
         elif lam is not None and self.warm_solver.accepts(ocp, lam):

@@ -216,6 +216,20 @@ def _on_off_by_free_stim(settings, seed, study):
                                        from_rpm=float(settings.cadence_rpm), seeded_by="free STIM")]
 
 
+def resolve_stored_point(point, max_iter=None):
+    """(problem, on/off solution) of a stored point (its JSON dict) solved again at its own cadence
+    from its stored seed (the same NLP, started at its optimum), or None for a failed point or one
+    with smooth switches."""
+    seed = point.get("on_off_seed")
+    if not point.get("success") or seed is None or seed.get("formulation", "phases") != "phases":
+        return None
+    settings = SprintSettings(cadence_rpm=point["cadence_rpm"], activation_dynamics=MODELS[point["model"]])
+    if max_iter is not None:
+        settings = replace(settings, max_iter=max_iter)
+    prob = IsokineticSprint(settings)
+    return prob, prob.solve_on_off_continued(StoredOnOff.from_dict(seed), update_order=False)
+
+
 def _rebalanced(on_off, settings, study):
     """(on/off to keep, record) after :meth:`IsokineticSprint.rebalance_on_off`: the rebalanced
     optimum if it converged, else ``on_off`` itself with the failed status on record."""

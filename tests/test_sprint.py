@@ -99,13 +99,15 @@ def test_the_upper_branch_without_activation_dynamics_is_open_loop_unstable():
     unstable (a multiplier beyond 1: a local error grows along the cycle)."""
     from pathlib import Path
 
-    from problems.sprint import StoredOnOff
+    from problems.sprint_study import resolve_stored_point
 
     d = json.loads((Path(__file__).parent.parent / "results" / "van_soest" / "points"
                     / "no_activation_dynamics_150rpm.json").read_text())
-    prob = IsokineticSprint(SprintSettings(cadence_rpm=150.0, activation_dynamics=False))
-    sol = prob.solve_on_off_continued(StoredOnOff.from_dict(d["on_off_seed"]), update_order=False)
+    prob, sol = resolve_stored_point(d)
     assert sol.success, sol.status
+    assert not prob.settings.activation_dynamics and prob.settings.cadence_rpm == 150.0
+    assert sol.mean_power_legs == pytest.approx(d["on_off_power_W"], rel=1e-6)  # the stored optimum itself
+    assert resolve_stored_point(dict(d, success=False)) is None
     single, multiple = sol.resimulate(), sol.resimulate_by_phase()
     assert multiple == pytest.approx(sol.mean_power, rel=5e-3)
     assert abs(single / sol.mean_power - 1) > 5e-3

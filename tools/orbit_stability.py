@@ -24,15 +24,13 @@ import pandas as pd
 
 
 def analyse(path):
-    from problems.sprint import IsokineticSprint, SprintSettings, StoredOnOff
-    from problems.sprint_study import MODELS
+    from problems.sprint_study import resolve_stored_point
 
     d = json.loads(Path(path).read_text())
-    seed = d.get("on_off_seed")
-    if not d.get("success") or seed is None or seed.get("formulation", "phases") != "phases":
+    found = resolve_stored_point(d)
+    if found is None:
         return None
-    prob = IsokineticSprint(SprintSettings(cadence_rpm=d["cadence_rpm"], activation_dynamics=MODELS[d["model"]]))
-    sol = prob.solve_on_off_continued(StoredOnOff.from_dict(seed), update_order=False)
+    prob, sol = found
     row = {"model": d["model"], "cadence_rpm": d["cadence_rpm"], "status": sol.status}
     if not sol.success:
         return row

@@ -1,0 +1,79 @@
+"""Mesh convergence of the stored sprint optima (results/van_soest/points): SPEC 5's "mesh doubling
+changes optimal mean power by < 0.5 %", at every stored cadence instead of 120 rpm only.
+
+Each stored on/off point (phases) is solved again at its own cadence from its stored seed, then on
+twice its intervals per phase (``IsokineticSprint.refine_on_off``: the phase durations held first,
+then freed), each stage capped at ``--max-iter`` IPOPT iterations.  Writes ``mesh_doubling.csv``
+next to the points folder.
+
+Run: .venv/bin/python tools/mesh_doubling.py [--folder results/van_soest] [--workers 2] [--max-iter 400]
+(about 10 min for the 38 committed points on 2 cores).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+
+import pandas as pd
+
+
+def doubled(path, max_iter):
+    from problems.sprint_study import resolve_stored_point
+
+    d = json.loads(Path(path).read_text())
+    found = resolve_stored_point(d, max_iter=max_iter)
+    if found is None:
+        return None
+    prob, sol = found
+    row = {"model": d["model"], "cadence_rpm": d["cadence_rpm"], "status": sol.status}
+    if not sol.success:
+        return row
+    t0 = time.perf_counter()
+    fine = prob.refine_on_off(sol, factor=2)
+    stages = getattr(fine, "stages", [])
+    row.update({"on_off_power_W": sol.mean_power_legs, "intervals": sol.mesh_report()["intervals"],
+                "largest_interval_deg": sol.mesh_report()["largest_interval_deg"],
+                "doubled_status": fine.status,
+                "held_stage_iterations": stages[0]["iterations"] if stages else None,
+                "freed_stage_iterations": fine.solution.iterations if stages else None,
+                "doubled_time_s": time.perf_counter() - t0})
+    if fine.success:
+        row["doubled_power_W"] = fine.mean_power_legs
+        row["relative_change"] = fine.mean_power_legs / sol.mean_power_legs - 1
+    return row
+
+
+def main(folder="results/van_soest", workers=2, max_iter=400):
+    folder = Path(folder)
+    paths = sorted((folder / "points").glob("*.json"))
+    rows, t0 = [], time.perf_counter()
+    with ProcessPoolExecutor(workers) as ex:
+        futures = {ex.submit(doubled, p, max_iter): p for p in paths}
+        for k, fut in enumerate(as_completed(futures), 1):
+            try:
+                row = fut.result()
+            except Exception as exc:  # one bad point does not stop the others
+                row = {"model": None, "cadence_rpm": None, "status": f"{type(exc).__name__}: {exc}"}
+            if row is None:
+                continue
+            rows.append(row)
+            change = row.get("relative_change")
+            print(f"[{k:3d}/{len(paths)}] {futures[fut].stem}: "
+                  + (f"{100 * change:+.3f} % on twice the intervals" if change is not None
+                     else row.get("doubled_status", row["status"]))
+                  + f"  ({time.perf_counter() - t0:.0f} s)", flush=True)
+    table = pd.DataFrame(rows).sort_values(["model", "cadence_rpm"])
+    table.to_csv(folder / "mesh_doubling.csv", index=False, float_format="%.6g")
+    print(f"wrote {folder / 'mesh_doubling.csv'}")
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--folder", default="results/van_soest")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--max-iter", type=int, default=400)
+    a = ap.parse_args()
+    main(a.folder, a.workers, a.max_iter)
