@@ -12,23 +12,17 @@ Run: .venv/bin/python tools/mesh_doubling.py [--folder results/van_soest] [--wor
 from __future__ import annotations
 
 import argparse
-import json
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
-import pandas as pd
+from stored_point_runs import resolved, run_over_points
 
 
 def doubled(path, max_iter):
-    from problems.sprint_study import resolve_stored_point
-
-    d = json.loads(Path(path).read_text())
-    found = resolve_stored_point(d, max_iter=max_iter)
+    found = resolved(path, max_iter)
     if found is None:
         return None
-    prob, sol = found
-    row = {"model": d["model"], "cadence_rpm": d["cadence_rpm"], "status": sol.status}
+    prob, sol, row = found
     if not sol.success:
         return row
     t0 = time.perf_counter()
@@ -46,26 +40,16 @@ def doubled(path, max_iter):
     return row
 
 
+def describe(row):
+    change = row.get("relative_change")
+    if change is not None:
+        return f"{100 * change:+.3f} % on twice the intervals"
+    return row.get("doubled_status", row["status"])
+
+
 def main(folder="results/van_soest", workers=2, max_iter=400):
     folder = Path(folder)
-    paths = sorted((folder / "points").glob("*.json"))
-    rows, t0 = [], time.perf_counter()
-    with ProcessPoolExecutor(workers) as ex:
-        futures = {ex.submit(doubled, p, max_iter): p for p in paths}
-        for k, fut in enumerate(as_completed(futures), 1):
-            try:
-                row = fut.result()
-            except Exception as exc:  # one bad point does not stop the others
-                row = {"model": None, "cadence_rpm": None, "status": f"{type(exc).__name__}: {exc}"}
-            if row is None:
-                continue
-            rows.append(row)
-            change = row.get("relative_change")
-            print(f"[{k:3d}/{len(paths)}] {futures[fut].stem}: "
-                  + (f"{100 * change:+.3f} % on twice the intervals" if change is not None
-                     else row.get("doubled_status", row["status"]))
-                  + f"  ({time.perf_counter() - t0:.0f} s)", flush=True)
-    table = pd.DataFrame(rows).sort_values(["model", "cadence_rpm"])
+    table = run_over_points(folder, doubled, describe, workers, max_iter)
     table.to_csv(folder / "mesh_doubling.csv", index=False, float_format="%.6g")
     print(f"wrote {folder / 'mesh_doubling.csv'}")
 

@@ -15,29 +15,24 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
+
+from stored_point_runs import resolved, run_over_points
 
 
 def analyse(path):
-    from problems.sprint_study import resolve_stored_point
-
-    d = json.loads(Path(path).read_text())
-    found = resolve_stored_point(d)
+    found = resolved(path)
     if found is None:
         return None
-    prob, sol = found
-    row = {"model": d["model"], "cadence_rpm": d["cadence_rpm"], "status": sol.status}
+    prob, sol, row = found
     if not sol.success:
         return row
     p = sol.mean_power
     mu = sol.cycle_multipliers()
     legs = prob.settings.legs
-    row.update({"on_off_power_W": legs * p, "stored_on_off_power_W": d["on_off_power_W"],
+    row.update({"on_off_power_W": legs * p, "stored_on_off_power_W": json.loads(Path(path).read_text())["on_off_power_W"],
                 "single_shooting_power_W": legs * sol.resimulate(),
                 "multiple_shooting_power_W": legs * sol.resimulate_by_phase(),
                 "largest_floquet_multiplier": float(np.abs(mu[0])),
@@ -45,6 +40,14 @@ def analyse(path):
     row["single_shooting_error"] = row["single_shooting_power_W"] / row["on_off_power_W"] - 1
     row["multiple_shooting_error"] = row["multiple_shooting_power_W"] / row["on_off_power_W"] - 1
     return row
+
+
+def describe(row):
+    mu = row.get("largest_floquet_multiplier")
+    if mu is None:
+        return row["status"]
+    return (f"|mu| {mu:.3g}, one cycle {100 * row['single_shooting_error']:+.2f} %, phase by phase "
+            f"{100 * row['multiple_shooting_error']:+.3f} %")
 
 
 def figure(table, out):
@@ -75,24 +78,7 @@ def figure(table, out):
 
 def main(folder="results/van_soest", workers=2):
     folder = Path(folder)
-    paths = sorted((folder / "points").glob("*.json"))
-    rows, t0 = [], time.perf_counter()
-    with ProcessPoolExecutor(workers) as ex:
-        futures = {ex.submit(analyse, p): p for p in paths}
-        for k, fut in enumerate(as_completed(futures), 1):
-            try:
-                row = fut.result()
-            except Exception as exc:  # one bad point does not stop the others
-                row = {"model": None, "cadence_rpm": None, "status": f"{type(exc).__name__}: {exc}"}
-                print(f"  {futures[fut].stem}: {row['status']}")
-            if row is not None:
-                rows.append(row)
-                mu = row.get("largest_floquet_multiplier")
-                print(f"[{k:3d}/{len(paths)}] {futures[fut].stem}: " +
-                      (f"|mu| {mu:.3g}, one cycle {100 * row['single_shooting_error']:+.2f} %, phase by phase "
-                       f"{100 * row['multiple_shooting_error']:+.3f} %" if mu is not None else row["status"])
-                      + f"  ({time.perf_counter() - t0:.0f} s)", flush=True)
-    table = pd.DataFrame(rows).sort_values(["model", "cadence_rpm"])
+    table = run_over_points(folder, analyse, describe, workers)
     table.to_csv(folder / "orbit_stability.csv", index=False, float_format="%.6g")
     figure(table.dropna(subset=["largest_floquet_multiplier"]), folder / "orbit_stability.png")
     print(f"wrote {folder / 'orbit_stability.csv'} and orbit_stability.png")

@@ -1,0 +1,45 @@
+"""What the tools that check stored sprint points share: each point solved again from its stored
+seed, and a process pool over the points folder with progress, one failed point not stopping the
+rest."""
+from __future__ import annotations
+
+import json
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+
+import pandas as pd
+
+
+def resolved(path, max_iter=None):
+    """(problem, on/off solution, row with model, cadence and status) of the stored point at
+    ``path`` solved again from its seed, or None (failed or smooth point)."""
+    from problems.sprint_study import resolve_stored_point
+
+    d = json.loads(Path(path).read_text())
+    found = resolve_stored_point(d, max_iter=max_iter)
+    if found is None:
+        return None
+    prob, sol = found
+    return prob, sol, {"model": d["model"], "cadence_rpm": d["cadence_rpm"], "status": sol.status}
+
+
+def run_over_points(folder, analyse, describe, workers=2, *args):
+    """``analyse(path, *args)`` -> row dict (or None) for every point in ``<folder>/points``, in
+    ``workers`` processes; ``describe(row)`` is its progress line.  Returns the rows as a table
+    sorted by model and cadence."""
+    paths = sorted((Path(folder) / "points").glob("*.json"))
+    rows, t0 = [], time.perf_counter()
+    with ProcessPoolExecutor(workers) as ex:
+        futures = {ex.submit(analyse, p, *args): p for p in paths}
+        for k, fut in enumerate(as_completed(futures), 1):
+            try:
+                row = fut.result()
+            except Exception as exc:  # one bad point does not stop the others
+                row = {"model": None, "cadence_rpm": None, "status": f"{type(exc).__name__}: {exc}"}
+            if row is None:
+                continue
+            rows.append(row)
+            print(f"[{k:3d}/{len(paths)}] {futures[fut].stem}: {describe(row)}  ({time.perf_counter() - t0:.0f} s)",
+                  flush=True)
+    return pd.DataFrame(rows).sort_values(["model", "cadence_rpm"])
