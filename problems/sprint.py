@@ -760,17 +760,21 @@ class IsokineticSprint:
             raise ValueError(f"the on/off solution is at {on_off.cadence_rpm:g} rpm, this problem at "
                              f"{self.settings.cadence_rpm:g} rpm: continue it in cadence first (continue_on_off).")
         durations = np.where(durations < 1e-7 * P, 1e-7 * P, durations)
-        return self._held_then_freed(events, durations, counts, on_off.ocp.lift_phase_times,
-                                     lambda ocp: _CycleGuess(on_off.solution, ocp.sprint_phase_guess, P))
+        tol = self.settings.collapsed_phase_tol
+        frozen = () if tol is None else tuple(int(k) for k in np.flatnonzero(durations < tol * P))
+        freed = self.build_on_off(events, layout=(durations, counts), frozen=frozen)
+        freed.lift_phase_times = on_off.ocp.lift_phase_times
+        return self._held_then_freed(freed, lambda ocp: _CycleGuess(on_off.solution, ocp.sprint_phase_guess, P))
 
-    def _held_then_freed(self, events, durations, counts, lift, guess, multipliers=None):
-        """On/off in two stages: every phase duration held at ``durations`` [s] (what is left to find
-        is the periodic response to fixed switch times), then freed (collapsed phases stay held),
-        seeded by stage 1's nodes and multipliers.  ``guess``: the guess of a problem (a function of
-        it); ``multipliers``: a warm start of stage 1 (same layout)."""
-        P = self.period
-        held = self.build_on_off(events, layout=(durations, counts), frozen=tuple(range(len(durations))))
-        held.lift_phase_times = lift
+    def _held_then_freed(self, freed, guess, multipliers=None):
+        """The on/off problem ``freed`` in two stages: first with every phase duration held at its
+        layout's (what is left to find is the periodic response to fixed switch times), then
+        ``freed`` itself, seeded by stage 1's nodes and multipliers.  ``guess``: the guess of a
+        problem (a function of it); ``multipliers``: a warm start of stage 1 (same layout)."""
+        durations = freed.sprint_phase_guess[1]
+        held = self.build_on_off(freed.sprint_events, layout=(durations, [ph.intervals for ph in freed.phases]),
+                                 frozen=tuple(range(len(durations))))
+        held.lift_phase_times = freed.lift_phase_times
         if multipliers is not None and self.warm_solver.accepts(held, multipliers):
             stage1 = self._solve("on_off", held, guess=guess(held), solver=self.warm_solver, multipliers=multipliers)
         else:
@@ -778,11 +782,7 @@ class IsokineticSprint:
         stage1.stages = []
         if not stage1.success:
             return stage1
-        tol = self.settings.collapsed_phase_tol
-        frozen = () if tol is None else tuple(int(k) for k in np.flatnonzero(np.asarray(durations) < tol * P))
-        free = self.build_on_off(events, layout=(durations, counts), frozen=frozen)
-        free.lift_phase_times = lift
-        out = self._solve("on_off", free, guess=_SamePhases(stage1.solution, range(len(durations))),
+        out = self._solve("on_off", freed, guess=_SamePhases(stage1.solution, range(len(durations))),
                           solver=self.warm_solver, multipliers=stage1.multipliers)
         out.stages = [dict(stage1.summary(), phase_durations="held")]
         return out
@@ -806,13 +806,10 @@ class IsokineticSprint:
         150 -> 160 rpm without activation dynamics)."""
         ocp, guess, source = self.continued_problem(source, mesh_factor)
         lam = getattr(source, "multipliers", None) if mesh_factor == 1 else None
-        if durations_held_first:
+        if durations_held_first:  # the continued problem is the freed stage; its layout is held first
             r = self.period / source.period
-            durations, counts = (np.asarray(a, float) for a in source.phase_layout())
-            durations = np.where(durations < 1e-7 * source.period, 1e-7 * source.period, durations) * r
-            sol = self._held_then_freed(ocp.sprint_events, durations, mesh_factor * counts.astype(int), ocp.lift_phase_times,
-                                        lambda held: _CycleGuess(source.solution, held.sprint_phase_guess, self.period,
-                                                                 time_scale=r), multipliers=lam)
+            sol = self._held_then_freed(ocp, lambda held: _CycleGuess(source.solution, held.sprint_phase_guess,
+                                                                      self.period, time_scale=r), multipliers=lam)
         elif lam is not None and self.warm_solver.accepts(ocp, lam):
             # no cold retry after a failed warm one: 105 rpm failed both ways (400 iterations each)
             sol = self._solve("on_off", ocp, guess=guess, solver=self.warm_solver, multipliers=lam)

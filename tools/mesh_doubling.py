@@ -22,7 +22,7 @@ def doubled(path, max_iter):
     found = resolved(path, max_iter)
     if found is None:
         return None
-    prob, sol, row = found
+    prob, sol, row, _ = found
     if not sol.success:
         return row
     t0 = time.perf_counter()

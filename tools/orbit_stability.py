@@ -14,7 +14,6 @@ Run: .venv/bin/python tools/orbit_stability.py [--folder results/van_soest] [--w
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import numpy as np
@@ -26,13 +25,13 @@ def analyse(path):
     found = resolved(path)
     if found is None:
         return None
-    prob, sol, row = found
+    prob, sol, row, point = found
     if not sol.success:
         return row
     p = sol.mean_power
     mu = sol.cycle_multipliers()
     legs = prob.settings.legs
-    row.update({"on_off_power_W": legs * p, "stored_on_off_power_W": json.loads(Path(path).read_text())["on_off_power_W"],
+    row.update({"on_off_power_W": legs * p, "stored_on_off_power_W": point["on_off_power_W"],
                 "single_shooting_power_W": legs * sol.resimulate(),
                 "multiple_shooting_power_W": legs * sol.resimulate_by_phase(),
                 "largest_floquet_multiplier": float(np.abs(mu[0])),

@@ -12,8 +12,8 @@ import pandas as pd
 
 
 def resolved(path, max_iter=None):
-    """(problem, on/off solution, row with model, cadence and status) of the stored point at
-    ``path`` solved again from its seed, or None (failed or smooth point)."""
+    """(problem, on/off solution, row with model, cadence and status, the stored point) of the
+    stored point at ``path`` solved again from its seed, or None (failed or smooth point)."""
     from problems.sprint_study import resolve_stored_point
 
     d = json.loads(Path(path).read_text())
@@ -21,7 +21,7 @@ def resolved(path, max_iter=None):
     if found is None:
         return None
     prob, sol = found
-    return prob, sol, {"model": d["model"], "cadence_rpm": d["cadence_rpm"], "status": sol.status}
+    return prob, sol, {"model": d["model"], "cadence_rpm": d["cadence_rpm"], "status": sol.status}, d
 
 
 def run_over_points(folder, analyse, describe, workers=2, *args):
