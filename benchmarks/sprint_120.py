@@ -7,14 +7,15 @@ STIM switches, from the reference foot motion with passive muscles, power of the
 budget.  Most random patterns tear the leg apart (the forward simulation fails at a singular
 posture), so the search, like the collocation, starts from the first-guess pattern
 ``GUESS_PATTERN_DEG``: the population is that pattern plus normal perturbations (sd ``--spread-deg``)
-within +-90 deg of it.  Collocation: ``IsokineticSprint.solve()`` from a cold start (free STIM, on/off, bound).
+within +-90 deg of it.  Collocation: ``IsokineticSprint.solve_cold()`` from a cold start (free STIM and on/off on the
+cold mesh, on/off remeshed), then the free-STIM bound; timed apart.
 Both optima are then evaluated by the same forward simulation (5 revolutions) so that the powers
 compare like with like.  Also timed: one new cadence (125 rpm) continued from the committed 120 rpm
 point, bound and re-simulation included (``one_new_cadence``: what ``cyclingocp sprint --cadence
 125`` does next to the stored sweep).
 
 Writes results/benchmarks/sprint_120.json and .png.  Run: .venv/bin/python benchmarks/sprint_120.py
-(about 5 min of collocation plus the baseline budget, 10 min by default).
+(about 1 min of collocation plus the baseline budget, 10 min by default).
 """
 from __future__ import annotations
 
@@ -118,19 +119,26 @@ def main(argv=None):
         return
 
     t0 = time.perf_counter()
-    res = IsokineticSprint(SprintSettings(cadence_rpm=120.0)).solve()
-    t_colloc = time.perf_counter() - t0
-    on_off = res["on_off"]
+    prob = IsokineticSprint(SprintSettings(cadence_rpm=120.0))
+    free, on_off = prob.solve_cold()  # free STIM and on/off on the cold mesh, on/off remeshed
+    t_on_off = time.perf_counter() - t0
     if not on_off.success:
         raise SystemExit(f"collocation failed: {on_off.status}")
-    free = res["free_uniform_mesh"]
+    bound = prob.solve_free_bound(on_off)
+    t_colloc = time.perf_counter() - t0
+    t_free = free.solve_time + sum(st.get("build_and_solve_time_s", 0.0) for st in free.stages)
+    t_cold_mesh = sum(h.get("build_and_solve_time_s", 0.0) for h in on_off.order_history)  # with the order update
+    t_remesh = on_off.solve_time + sum(st.get("build_and_solve_time_s", 0.0) for st in on_off.stages[1:])
     stages_s = {  # building included; the bound is a check of the on/off optimum, not part of it
-        "free_stim_s": free.solve_time + sum(st.get("build_and_solve_time_s", 0.0) for st in free.stages),
-        "on_off_s": sum(h.get("build_and_solve_time_s", 0.0) for h in on_off.order_history),
-        "free_bound_s": res["free_bound"].solve_time if "free_bound" in res else None}
-    colloc = {"time_s": t_colloc, "stages_s": stages_s, "on_off_power_W": on_off.mean_power_legs,
-              "free_bound_power_W": res["free"].mean_power_legs, "on_off_deg": on_off.on_off_angles()}
-    print(f"collocation: {t_colloc:.0f} s, on/off {colloc['on_off_power_W']:.1f} W", flush=True)
+        "model_and_guess_s": t_on_off - t_free - t_cold_mesh - t_remesh, "free_stim_s": t_free,
+        "on_off_cold_mesh_s": t_cold_mesh, "on_off_remesh_s": t_remesh, "free_bound_s": bound.solve_time}
+    colloc = {"time_s": t_colloc, "on_off_time_s": t_on_off, "stages_s": stages_s,
+              "cold_intervals": prob.settings.cold_intervals, "intervals": prob.settings.intervals,
+              "on_off_power_W": on_off.mean_power_legs,
+              "free_bound_status": bound.status, "free_bound_power_W": bound.mean_power_legs if bound.success else None,
+              "on_off_deg": on_off.on_off_angles()}
+    print(f"collocation: on/off {t_on_off:.0f} s ({colloc['on_off_power_W']:.1f} W), with the bound {t_colloc:.0f} s",
+          flush=True)
     continued = one_new_cadence()
     print(f"125 rpm continued from the stored 120 rpm point: {continued['time_s']:.0f} s, "
           f"{continued['on_off_power_W']:.1f} W", flush=True)

@@ -37,6 +37,10 @@ GUESS_PATTERN_DEG = {"GLU": (0, 150), "HAM": (30, 200), "RF": (280, 80), "VAS": 
                      "GAS": (40, 200), "SOL": (20, 170), "TA": (240, 20), "ILI": (190, 330)}
 
 
+# bounds of the reserve moment on the foot angle [N m]: the reference guess needs -292..74 N m
+RESERVE_BOUND_NM = 400.0
+
+
 @dataclass(frozen=True)
 class SprintSettings:
     """Settings of one isokinetic sprint solve (defaults: van Soest & Casius where they apply)."""
@@ -55,7 +59,19 @@ class SprintSettings:
     # this much mean power [W, all legs] per crank degree the phase opens, to first order (the
     # exchanges tried: 0.03-0.04 W/deg at 120-150 rpm, which gained 0.02-0.07 W once solved)
     order_update_min_gain_W_per_deg: float = 0.01
-    reserve_weight: float = 1e-3  # [1/(N m)^2] penalty of the foot reserve moment in the first stage
+    # [1/(N m)^2] penalty of the foot reserve moment in the first free-STIM stage, which starts at the
+    # reserve that makes the reference guess obey the foot's dynamics (_consistent_reserve).  At 120
+    # rpm, 30 intervals, from four starts 1e-10..2e-8 apart: 1e-1 took 99-127 + 32-37 iterations in
+    # the two stages, 1e-2 72-106 + 68-101, 1e-3 124-163 + 56-708 (with a zero reserve start 1e-3
+    # ended Infeasible_Problem_Detected from two of them)
+    reserve_weight: float = 1e-1
+    # mesh intervals of the cold chain (free STIM from the reference guess, on/off from it, the order
+    # update); its on/off optimum is then solved again on ``intervals`` split in proportion to its
+    # phases (remesh_on_off, two stages).  None: the cold chain on ``intervals``.  At 120 rpm, 30:
+    # the same on/off optimum (1294.688 W) from four starts in 26-38 s; on 60 intervals the chain
+    # took 108-137 s and its paths were chaotic (another optimum, or a failure, after a 1e-10 change
+    # of the start).  20 intervals: stage 1 ran out of 2000 iterations
+    cold_intervals: int | None = 30
     stim_regularisation: float = 1e-3  # weight (x power scale) of the quadratic STIM cost of free STIM
     # model without activation dynamics: Hatze's m raised by these factors before gamma = STIM
     # (at 120 rpm: each step converged up to x 16, 1501 W; x 32, or gamma = STIM from x 16, did not)
@@ -90,16 +106,14 @@ class SprintSettings:
     # (200), 23 -> 30 (240); without activation dynamics 561 -> 589 (100 rpm)
     bound_mu_init: float = 1e-6
     # barrier of the cold free-STIM stages from the reference guess: "adaptive" or "monotone"
-    # (from mu = 1e-3).  At 120 rpm the adaptive one drove mu to ~1e3 and the dual infeasibility to
-    # 1e11 on its way; a 1e-10 relative change of the start turned its 298 iterations into 1101 or
-    # a failure (2000).  Monotone converged from five such starts (137-345 iterations), but the
-    # chain from it led on/off to another local optimum, 1294.81 W against 1296.47 (TA and ILI off
-    # 0.004 deg apart), where mesh doubling crawls (dual infeasibility 7e-4 after 300 iterations)
+    # (from mu = 1e-3).  On the 60-interval cold chain with a zero reserve start, the adaptive one
+    # drove mu to ~1e3 on its way and a 1e-10 relative change of the start turned its 298
+    # iterations into 1101 or a failure; monotone converged from five such starts.  On 30 intervals
+    # the adaptive one from the consistent reserve reached the same optimum from four of four such
+    # starts (monotone from a zero reserve: three of four, the fourth Infeasible_Problem_Detected)
     cold_mu_strategy: str = "adaptive"
     # Jacobian and Hessian assembled node by node (ocp.hessian; same values to 1e-13, 2-6x cheaper
-    # per evaluation in MX) for the bound and warm-started continuation steps.  The cold chain keeps
-    # CasADi's: its IPOPT paths are chaotic (above), and with assembled derivatives it too reached
-    # the 1294.81 W optimum
+    # per evaluation in MX, SX builds 0.2 s instead of 5.5) for every solve
     assembled_derivatives: bool = True
 
     def __post_init__(self):
@@ -109,6 +123,8 @@ class SprintSettings:
             raise ValueError(f"cold_mu_strategy must be 'adaptive' or 'monotone', got {self.cold_mu_strategy!r}.")
         if self.intervals < 16:
             raise ValueError(f"intervals must be >= 16 (one per on/off phase), got {self.intervals}.")
+        if self.cold_intervals is not None and self.cold_intervals < 16:
+            raise ValueError(f"cold_intervals must be >= 16 (one per on/off phase) or None, got {self.cold_intervals}.")
 
     @property
     def linear_tails(self):
@@ -136,24 +152,22 @@ class IsokineticSprint:
         # fixed-time free-STIM problems as one SX graph (fast evaluation; from the reference guess the
         # MX form of the same NLP ran into 2000 iterations where SX converged in ~100); the on/off
         # problems, whose free phase durations couple every node, as MX (cheap to build)
-        # the cold chain (free STIM from the reference guess, on/off from it, the order update) keeps
-        # CasADi's derivatives; see SprintSettings.cold_mu_strategy and .assembled_derivatives
+        fast = s.assembled_derivatives
         cold = {"mu_strategy": "monotone", "options": {"mu_init": 1e-3}} if s.cold_mu_strategy == "monotone" else {}
-        self.solver = IpoptSolver(tol=s.tol, max_iter=s.max_iter, symbolic="SX", assembled=False, **cold)
+        self.solver = IpoptSolver(tol=s.tol, max_iter=s.max_iter, symbolic="SX", assembled=fast, **cold)
         # solves that start at an optimum: a small monotone barrier and no push away from the
         # bounds keep IPOPT there (the adaptive update jumped to mu ~ 0.5 and lost it)
         seeded = dict(tol=s.tol, max_iter=s.max_iter, mu_strategy="monotone",
                       options={"mu_init": 1e-5, "bound_push": 1e-9, "bound_frac": 1e-9})
         self._seeded_options = seeded
-        self.seeded_solver = IpoptSolver(symbolic="MX", assembled=False, **seeded)
+        self.seeded_solver = IpoptSolver(symbolic="MX", assembled=fast, **seeded)
         # continuation steps that also start from the neighbour's multipliers (same NLP layout):
         # 107.5 -> 106.25 rpm took 43 iterations instead of 305
         warm = {"warm_start_bound_push": 1e-9, "warm_start_bound_frac": 1e-9, "warm_start_mult_bound_push": 1e-9,
                 "warm_start_slack_bound_push": 1e-9, "warm_start_slack_bound_frac": 1e-9}
-        fast = s.assembled_derivatives
         self.warm_solver = IpoptSolver(symbolic="MX", warm_start=True, assembled=fast,
                                        **dict(seeded, options={**seeded["options"], **warm}))
-        self.seeded_free_solver = IpoptSolver(symbolic="SX", assembled=False, **seeded)
+        self.seeded_free_solver = IpoptSolver(symbolic="SX", assembled=fast, **seeded)
         self.remesh_solver = IpoptSolver(symbolic="MX", assembled=fast, **seeded)
         self.bound_solver = IpoptSolver(symbolic="MX", assembled=fast,
                                         **dict(seeded, options={**seeded["options"], "mu_init": s.bound_mu_init}))
@@ -279,7 +293,8 @@ class IsokineticSprint:
         ph = ocp.add_phase(P, intervals or self.settings.intervals, self.settings.scheme, name="cycle")
         stim = ph.control("stim", 0.0, 1.0, size=self.n, piecewise_constant=True,
                           guess=(guess or {}).get("stim", 0.5))
-        reserve = ph.control("foot_reserve", -200.0, 200.0, scale=10.0, guess=0.0) if reserve_weight else None
+        reserve = (ph.control("foot_reserve", -RESERVE_BOUND_NM, RESERVE_BOUND_NM, scale=10.0,
+                              guess=(guess or {}).get("foot_reserve", 0.0)) if reserve_weight else None)
         power = self._declare(ph, stim, guess, reserve)
         ocp.periodic()
         if reserve_weight:
@@ -461,7 +476,28 @@ class IsokineticSprint:
                  "lce_rel": interp(lce_rel), "v_ce": interp(vce), "stim": lambda t: stim_of(t)}
         if self.settings.activation_dynamics:
             guess["gamma_rel"] = interp(x_all[n:])
+        guess["foot_reserve"] = self._consistent_reserve(guess)
         return guess
+
+    def _consistent_reserve(self, guess, samples=720):
+        """The reserve moment [N m] on the foot angle that makes ``guess``'s foot motion obey the
+        leg's dynamics (the foot acceleration is affine in it), periodic in time, clipped to the
+        reserve's bounds: with it the reserve stage starts on its dynamics instead of ~120 N m
+        (rms) off them."""
+        P, F = self.period, self._functions
+        ts = np.linspace(0.0, P, samples, endpoint=False)
+        h = 1e-6 * P
+        args = [ca.DM(ts).T, ca.DM([guess["foot_angle"](t) for t in ts]).T,
+                ca.DM([guess["foot_velocity"](t) for t in ts]).T]
+        args += [ca.DM(np.column_stack([guess[k](t) for t in ts])) for k in ("lce_rel", "v_ce")]
+        g = guess.get("gamma_rel", guess["stim"])
+        args.append(ca.DM(np.column_stack([g(t) for t in ts])))
+        acc = F["foot_acceleration"].map(samples)
+        a0 = np.array(acc(*args, ca.DM.zeros(1, samples))).ravel()
+        a1 = np.array(acc(*args, ca.DM.ones(1, samples))).ravel()
+        target = np.array([(guess["foot_velocity"](t + h) - guess["foot_velocity"](t - h)) / (2 * h) for t in ts])
+        need = np.clip((target - a0) / (a1 - a0), -RESERVE_BOUND_NM, RESERVE_BOUND_NM)
+        return lambda t: float(np.interp(np.mod(t, P), ts, need, period=P))
 
     def _reference_foot(self):
         def foot(t):
@@ -871,13 +907,30 @@ class IsokineticSprint:
         best.order_history = history
         return best
 
-    def solve(self):
-        """Free STIM, on/off seeded by it, then the free-STIM bound on the on/off mesh.  Failed
-        solves are marked, never dropped."""
-        free = self.solve_free()
+    def solve_cold(self):
+        """(free STIM, on/off) from the reference guess: both on ``cold_intervals`` (the order update
+        included), then the on/off optimum solved again on ``intervals`` split in proportion to its
+        phases (:meth:`remesh_on_off`, two stages).  The coarse on/off's summary leads the result's
+        ``stages``.  A failed solve on the way is returned as it failed."""
+        n = self.settings.cold_intervals or self.settings.intervals
+        free = self.solve_free(intervals=n)
         if not free.success:
-            return {"free": free, "on_off": free.failed_copy("on_off"), "free_uniform_mesh": free}
-        on_off = self.solve_on_off(free)
+            return free, free.failed_copy("on_off")
+        on_off = self.solve_on_off(free, intervals=n)
+        if not on_off.success or n == self.settings.intervals:
+            return free, on_off
+        durations = np.maximum(np.asarray(on_off.phase_layout()[0], float), 0.0)
+        fine = self.remesh_on_off(on_off, mesh_split(durations, self.settings.intervals))
+        fine.stages = [dict(on_off.summary(), intervals=n, order_updates=len(on_off.order_history))] + fine.stages
+        fine.order_history = on_off.order_history
+        return free, fine
+
+    def solve(self):
+        """Free STIM and on/off from the reference guess (:meth:`solve_cold`), then the free-STIM
+        bound on the on/off mesh.  Failed solves are marked, never dropped."""
+        free, on_off = self.solve_cold()
+        if not free.success:
+            return {"free": free, "on_off": on_off, "free_uniform_mesh": free}
         if not on_off.success:
             return {"free": free, "on_off": on_off, "free_uniform_mesh": free}
         bound = self.solve_free_bound(on_off)

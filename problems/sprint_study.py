@@ -280,14 +280,16 @@ def solve_point(args, seed=None, study: "SprintStudySettings | None" = None):
             return out
     else:
         prob = IsokineticSprint(settings)
-        free = prob.solve_free()
+        free, on_off = prob.solve_cold()
         out["free_status"] = free.status
         if not free.success:
             out.update(success=False, status=f"free STIM: {free.status}", time_s=time.perf_counter() - t0)
             return out
         out["free_uniform_mesh_power_W"] = free.mean_power_legs
+        out["free_uniform_mesh_intervals"] = settings.cold_intervals or settings.intervals
         out["free_solve_s"] = free.solve_time
-        on_off = prob.solve_on_off(free)
+        if getattr(on_off, "stages", None):
+            out["cold_stages"] = on_off.stages
         if not on_off.success:
             out.update(success=False, status=f"on/off: {on_off.status}", time_s=time.perf_counter() - t0)
             return out
