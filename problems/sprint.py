@@ -433,7 +433,12 @@ class IsokineticSprint:
             total = total + ph.integral(self._declare(ph, stim))
         ocp.periodic()
         ocp.sprint_power = total / P
-        ocp.maximize(ocp.sprint_power, scale=self.settings.power_scale_W)
+        # no worse than its start: from the on/off optimum (feasible here) IPOPT's barrier path
+        # ended 0.025-0.19 W below it at 210 rpm with mu_init 1e-6..1e-4 (a lower KKT point, no
+        # bound); the global free optimum satisfies this, so the bound stays a bound
+        scale = self.settings.power_scale_W
+        ocp.constraint((ocp.sprint_power - on_off.mean_power) / scale * self.settings.legs, lower=0.0, upper=ca.inf)
+        ocp.maximize(ocp.sprint_power, scale=scale)
         ocp.sprint_kept_phases = kept
         return ocp
 

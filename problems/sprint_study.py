@@ -143,6 +143,9 @@ def distance(a, b, no_activation_from="neighbour"):
     return d + (0.0 if a["model"] == b["model"] else 1e4)
 
 
+FREE_BOUND = "at least the on/off power"
+
+
 def formulation(args):
     """What a point's answer depends on beyond (model, cadence): its mesh and force-velocity curve.
     A stored point solved with another is solved again (seeded by itself) when a sweep meets it."""
@@ -151,6 +154,9 @@ def formulation(args):
     out = {"intervals": s.intervals, "force_velocity_tails": s.linear_tails}
     if args.get("balanced_mesh"):  # absent in points solved before it existed (2026-12-17)
         out["balanced_mesh"] = True
+    # the free-STIM bound constrained to at least the on/off power it starts from (2026-12-17;
+    # before, it converged below it at 190 and 210 rpm)
+    out["free_bound"] = FREE_BOUND
     return out
 
 

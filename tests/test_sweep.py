@@ -314,16 +314,20 @@ def test_the_study_solves_a_point_of_another_formulation_again_from_itself(tmp_p
     r = json.loads((Path(__file__).parent.parent / "results" / "van_soest" / "points" / "standard_120rpm.json").read_text())
     settings = sprint_study.SprintStudySettings(cadences_rpm=(120.0, 130.0), models=("standard",), workers=1)
     args = sprint_study.point_args(settings, "standard", 130.0)
-    assert sprint_study.formulation(args) == {"intervals": 60, "force_velocity_tails": True, "balanced_mesh": True}
+    assert sprint_study.formulation(args) == {"intervals": 60, "force_velocity_tails": True, "balanced_mesh": True,
+                                              "free_bound": sprint_study.FREE_BOUND}
     legacy = {k: v for k, v in r.items() if k != "formulation"}
     assert sprint_study.stored_formulation(legacy)["force_velocity_tails"] is False
     assert not sprint_study.is_current(args, dict(legacy, cadence_rpm=130.0))
     assert not sprint_study.is_current(dict(args, intervals=120), dict(r, formulation=sprint_study.formulation(args)))
     # a point solved before the meshes were rebalanced is of another formulation, and current for
     # a study that does not rebalance
-    unbalanced = dict(r, formulation={"intervals": 60, "force_velocity_tails": True})
+    unbalanced = dict(r, formulation={"intervals": 60, "force_velocity_tails": True, "free_bound": sprint_study.FREE_BOUND})
     assert not sprint_study.is_current(args, unbalanced)
     assert sprint_study.is_current(dict(args, balanced_mesh=False), unbalanced)
+    # a point whose bound was not held to its on/off power (before 2026-12-17) is solved again
+    unbounded = dict(r, formulation={"intervals": 60, "force_velocity_tails": True, "balanced_mesh": True})
+    assert not sprint_study.is_current(args, unbounded)
     (tmp_path / "points").mkdir()
     write_point(tmp_path / "points", "standard_120rpm", dict(r, formulation=sprint_study.formulation(args)))
     write_point(tmp_path / "points", "standard_130rpm", dict(legacy, cadence_rpm=130.0, key="standard_130rpm"))
