@@ -115,6 +115,25 @@ def test_the_upper_branch_without_activation_dynamics_is_open_loop_unstable():
     assert mu.size == 2 + 8 and np.abs(mu[0]) > 1.0
 
 
+def test_the_reserve_stage_starts_on_the_foot_dynamics():
+    """The reference guess with its reserve moment obeys the foot's equation of motion (the reserve
+    is what the guess needs, within its bounds); without it the guess is far off (it needs up to
+    ~290 N m), which made the cold chain's first stage chaotic."""
+    from problems.sprint import RESERVE_BOUND_NM
+
+    prob = IsokineticSprint(SprintSettings(cadence_rpm=120.0))
+    g, F, h = prob.reference_guess(), prob._functions, 1e-6
+    with_reserve, without, reserve = [], [], []
+    for t in np.linspace(0.0, prob.period, 97)[:-1] + 1.3e-3:
+        args = [t] + [g[k](t) for k in ("foot_angle", "foot_velocity", "lce_rel", "v_ce", "gamma_rel")]
+        target = (g["foot_velocity"](t + h) - g["foot_velocity"](t - h)) / (2 * h)
+        reserve.append(g["foot_reserve"](t))
+        with_reserve.append(float(F["foot_acceleration"](*args, reserve[-1])) - target)
+        without.append(float(F["foot_acceleration"](*args, 0.0)) - target)
+    assert max(np.abs(reserve)) < RESERVE_BOUND_NM
+    assert max(np.abs(with_reserve)) < 1e-2 * max(np.abs(without))
+
+
 def test_a_pattern_that_overextends_the_leg_stops_the_forward_simulation():
     from problems.sprint import GUESS_PATTERN_DEG, ForwardSimulationError
 
