@@ -62,8 +62,8 @@ class SprintSettings:
     # [1/(N m)^2] penalty of the foot reserve moment in the first free-STIM stage, which starts at the
     # reserve that makes the reference guess obey the foot's dynamics (_consistent_reserve).  At 120
     # rpm, 30 intervals, from four starts 1e-10..2e-8 apart: 1e-1 took 99-127 + 32-37 iterations in
-    # the two stages, 1e-2 72-106 + 68-101, 1e-3 124-163 + 56-708 (with a zero reserve start 1e-3
-    # ended Infeasible_Problem_Detected from two of them)
+    # the two stages, 1e-2 72-106 + 68-101, 1e-3 124-163 + 56-708 (from a zero reserve, 1e-3 ended
+    # Infeasible_Problem_Detected from one of three such starts, one of four with a monotone barrier)
     reserve_weight: float = 1e-1
     # mesh intervals of the cold chain (free STIM from the reference guess, on/off from it, the order
     # update); its on/off optimum is then solved again on ``intervals`` split in proportion to its
@@ -416,10 +416,10 @@ class IsokineticSprint:
         return d * (P / d.sum())
 
     def build_free_bound(self, on_off: "SprintSolution"):
-        """Free STIM on the mesh of an on/off optimum (its phases, fixed), without the STIM cost:
-        the on/off optimum is a feasible point of this problem, so its optimum seeded by it is an
-        upper bound of the on/off power (a free-STIM solve on a uniform mesh is not: the switches
-        fall between its mesh points)."""
+        """Free STIM on the mesh of an on/off optimum (its phases, fixed), without the STIM cost, its
+        mean power held to at least the on/off power: the on/off optimum is a feasible point of this
+        problem, so its optimum seeded by it is an upper bound of the on/off power (a free-STIM solve
+        on a uniform mesh is not: the switches fall between its mesh points)."""
         sol, P = on_off.solution, self.period
         ocp = OptimalControlProblem(f"sprint_free_bound_{self.settings.cadence_rpm:g}rpm", start_time=sol.start_time)
         patterns = pattern_of_phases(on_off.ocp.sprint_events, self.n)
@@ -934,9 +934,7 @@ class IsokineticSprint:
         """Free STIM and on/off from the reference guess (:meth:`solve_cold`), then the free-STIM
         bound on the on/off mesh.  Failed solves are marked, never dropped."""
         free, on_off = self.solve_cold()
-        if not free.success:
-            return {"free": free, "on_off": on_off, "free_uniform_mesh": free}
-        if not on_off.success:
+        if not on_off.success:  # a failed free STIM fails the on/off too (failed_copy)
             return {"free": free, "on_off": on_off, "free_uniform_mesh": free}
         bound = self.solve_free_bound(on_off)
         return {"free": bound if bound.success else free, "on_off": on_off, "free_uniform_mesh": free,

@@ -147,7 +147,8 @@ FREE_BOUND = "at least the on/off power"
 
 
 def formulation(args):
-    """What a point's answer depends on beyond (model, cadence): its mesh and force-velocity curve.
+    """What a point's answer depends on beyond (model, cadence): its mesh, force-velocity curve and
+    the form of its free-STIM bound.
     A stored point solved with another is solved again (seeded by itself) when a sweep meets it."""
     s = SprintSettings(cadence_rpm=args["cadence_rpm"], activation_dynamics=MODELS[args["model"]],
                        intervals=args["intervals"])
