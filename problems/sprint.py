@@ -37,6 +37,11 @@ GUESS_PATTERN_DEG = {"GLU": (0, 150), "HAM": (30, 200), "RF": (280, 80), "VAS": 
                      "GAS": (40, 200), "SOL": (20, 170), "TA": (240, 20), "ILI": (190, 330)}
 
 
+# the cadences [rpm] the cold chain (solve_cold, from GUESS_PATTERN_DEG) is made for: at 120 and 150
+# rpm it converged (150: 1275.0 W, the swept point 1274.9), at 90 a worse optimum (1153 W against
+# 1179), at 60 and 180-240 it failed; elsewhere continue in cadence from a solved point
+COLD_START_RPM = (120.0, 150.0)
+
 # bounds of the reserve moment on the foot angle [N m]: the reference guess needs -292..74 N m
 RESERVE_BOUND_NM = 400.0
 

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .sprint import (IsokineticSprint, SprintSettings, StoredOnOff, continue_free, continue_on_off,
+from .sprint import (COLD_START_RPM, IsokineticSprint, SprintSettings, StoredOnOff, continue_free, continue_on_off,
                      continue_to_no_activation, is_smooth)
 from .sweep import load_point, run_sweep, write_point
 
@@ -286,6 +286,12 @@ def solve_point(args, seed=None, study: "SprintStudySettings | None" = None):
                        time_s=time.perf_counter() - t0)
             return out
     else:
+        lo, hi = COLD_START_RPM
+        if not lo <= args["cadence_rpm"] <= hi:
+            out["cold_start_warning"] = (f"a cold start at {args['cadence_rpm']:g} rpm: the cold chain is made for "
+                                         f"{lo:g}-{hi:g} rpm (at 90 rpm it reached a worse optimum, at 60 and "
+                                         f"180-240 rpm it failed); solve a point there and sweep from it")
+            _log(f"    {args['model']} {args['cadence_rpm']:g} rpm: {out['cold_start_warning']}")
         prob = IsokineticSprint(settings)
         free, on_off = prob.solve_cold()
         out["free_status"] = free.status

@@ -432,3 +432,26 @@ def test_the_best_resimulated_power_counts_untrusted_points(tmp_path):
     points["standard_130rpm"] = at(130.0, 1050.0, 1050.0)
     opt = write_outputs(points, settings, tmp_path, 0.0)["models"]["standard"]
     assert opt["best_resimulated_cadence_rpm"] == 120.0 and opt["best_resimulated_at_sweep_edge"] is False
+
+
+def test_a_cold_start_away_from_its_cadences_is_flagged(monkeypatch):
+    """solve_point without a seed at a cadence the cold chain is not made for says so in the point
+    (and still solves: here a stub that fails at once)."""
+    from problems import sprint_study
+
+    class Failed:
+        success, status, mean_power_legs, solve_time = False, "Infeasible_Problem_Detected", None, 0.0
+
+    class Stub:
+        def __init__(self, settings, model=None):
+            self.settings = settings
+
+        def solve_cold(self):
+            return Failed(), Failed()
+
+    monkeypatch.setattr(sprint_study, "IsokineticSprint", Stub)
+    settings = sprint_study.SprintStudySettings(cadences_rpm=(200.0,), models=("standard",), workers=1)
+    far = sprint_study.solve_point(sprint_study.point_args(settings, "standard", 200.0), study=settings)
+    near = sprint_study.solve_point(sprint_study.point_args(settings, "standard", 120.0), study=settings)
+    assert not far["success"] and "free STIM: Infeasible_Problem_Detected" in far["status"]
+    assert "200 rpm" in far["cold_start_warning"] and "cold_start_warning" not in near
