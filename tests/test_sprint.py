@@ -466,9 +466,9 @@ def test_hatze_rate_homotopy_reaches_the_model_without_activation_dynamics():
     """Standard on/off -> gamma = c STIM at 120 rpm (~7 min): every step converges, power rises
     with Hatze's rate m (a faster active state), and the end (phases seeded by the smooth
     optimum) re-simulates with hard switches within 0.5 %.  From the stored standard point, where
-    the study starts it.  Every step up to m x 16 converges from each start tried, to the same
-    smooth optimum (1490.025 W at m = 180 1/s); the step from there to gamma = c STIM does not
-    (see the xfail reason): a known failure, kept visible, not a passing test."""
+    the study starts it.  Every step up to m x 16 converges from each start tried; the two runs
+    whose last step failed had reached the same smooth optimum there (1490.025 W at m = 180 1/s),
+    the one that converged another (1490.015 W): a known failure, kept visible (xfail)."""
     from pathlib import Path
 
     from problems.sprint import StoredOnOff, continue_to_no_activation
