@@ -775,15 +775,17 @@ class IsokineticSprint:
             return prob.solve_smooth_on_off(on_off)
         return self.remesh_on_off(on_off, int(factor) * np.asarray(on_off.phase_layout()[1], int))
 
-    def rebalance_on_off(self, on_off: "SprintSolution"):
-        """The on/off optimum on the same number of intervals split over its phases in proportion to
-        their durations (one per collapsed phase), or ``on_off`` itself if its split is that already.
+    def rebalance_on_off(self, on_off: "SprintSolution", intervals=None):
+        """The on/off optimum on ``intervals`` (default: as many as it has) split over its phases in
+        proportion to their durations (one per collapsed phase), or ``on_off`` itself if its split is
+        that already.
         A continued point keeps the mesh split of the point it came from, so that its nodes sit where
         the neighbour's did; over a sweep's walks the split drifts from the phases it meshes: in the
         stored sweep up to 29 of 60 intervals sat in zero-length phases (standard 60 rpm) and single
         intervals spanned 50 deg of crank angle (170 rpm)."""
         durations, counts = on_off.phase_layout()
-        balanced = mesh_split(np.maximum(np.asarray(durations, float), 0.0), int(np.sum(counts)))
+        total = int(np.sum(counts)) if intervals is None else int(intervals)
+        balanced = mesh_split(np.maximum(np.asarray(durations, float), 0.0), total)
         if np.array_equal(balanced, np.asarray(counts, int)):
             return on_off
         return self.remesh_on_off(on_off, balanced)
@@ -920,7 +922,7 @@ class IsokineticSprint:
     def solve_cold(self):
         """(free STIM, on/off) from the reference guess: both on ``cold_intervals`` (the order update
         included), then the on/off optimum solved again on ``intervals`` split in proportion to its
-        phases (:meth:`remesh_on_off`, two stages).  The coarse on/off's summary leads the result's
+        phases (:meth:`rebalance_on_off`, two stages).  The coarse on/off's summary leads the result's
         ``stages``.  A failed solve on the way is returned as it failed."""
         n = self.settings.cold_intervals or self.settings.intervals
         free = self.solve_free(intervals=n)
@@ -929,8 +931,7 @@ class IsokineticSprint:
         on_off = self.solve_on_off(free, intervals=n)
         if not on_off.success or n == self.settings.intervals:
             return free, on_off
-        durations = np.maximum(np.asarray(on_off.phase_layout()[0], float), 0.0)
-        fine = self.remesh_on_off(on_off, mesh_split(durations, self.settings.intervals))
+        fine = self.rebalance_on_off(on_off, self.settings.intervals)  # another total: always solved
         fine.stages = [dict(on_off.summary(), intervals=n, order_updates=len(on_off.order_history))] + fine.stages
         fine.order_history = on_off.order_history
         return free, fine

@@ -299,7 +299,7 @@ def solve_point(args, seed=None, study: "SprintStudySettings | None" = None):
             out.update(success=False, status=f"free STIM: {free.status}", time_s=time.perf_counter() - t0)
             return out
         out["free_uniform_mesh_power_W"] = free.mean_power_legs
-        out["free_uniform_mesh_intervals"] = settings.cold_intervals or settings.intervals
+        out["free_uniform_mesh_intervals"] = free.solution.phases[0].phase.intervals
         out["free_solve_s"] = free.solve_time
         if getattr(on_off, "stages", None):
             out["cold_stages"] = on_off.stages

@@ -7,7 +7,7 @@ then freed), each stage capped at ``--max-iter`` IPOPT iterations.  Writes ``mes
 next to the points folder.
 
 Run: .venv/bin/python tools/mesh_doubling.py [--folder results/van_soest] [--workers 2] [--max-iter 400]
-(about 10 min for the 38 committed points on 2 cores).
+(17 min for the 38 committed points on 2 quiet cores, 24 min with other runs beside it).
 """
 from __future__ import annotations
 

@@ -9,7 +9,7 @@ multipliers of the periodic orbit under the optimal STIM (``cycle_multipliers``)
 ``orbit_stability.csv`` and ``orbit_stability.png`` next to the points folder.
 
 Run: .venv/bin/python tools/orbit_stability.py [--folder results/van_soest] [--workers 2]
-(about 10 min for the 38 committed points on 2 cores).
+(about 8 min for the 38 committed points on 2 quiet cores, 11 min with other runs beside it).
 """
 from __future__ import annotations
 
