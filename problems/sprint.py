@@ -812,7 +812,12 @@ class IsokineticSprint:
         frozen = () if tol is None else tuple(int(k) for k in np.flatnonzero(durations < tol * P))
         freed = self.build_on_off(events, layout=(durations, counts), frozen=frozen)
         freed.lift_phase_times = on_off.ocp.lift_phase_times
-        return self._held_then_freed(freed, lambda ocp: _CycleGuess(on_off.solution, ocp.sprint_phase_guess, P))
+        # phase k guessed from the optimum's phase k (same switches, same duration): a guess through
+        # the whole cycle gives each phase's last node the next phase's polynomial, across the switch
+        # (without activation dynamics 7.5-20 infeasible at the start; 10 of the 15 stored points whose
+        # rebalance had failed converge since: no-act 60, 70, 110, 140, 200-220, standard 70-90 rpm)
+        phases = range(len(durations))
+        return self._held_then_freed(freed, lambda ocp: _SamePhases(on_off.solution, phases))
 
     def _held_then_freed(self, freed, guess, multipliers=None):
         """The on/off problem ``freed`` in two stages: first with every phase duration held at its
@@ -1691,6 +1696,9 @@ class SprintSolution:
                "build_and_solve_time_s": self.solve_time}
         if s is not None:
             out.update({"iterations": s.iterations, "solve_time_s": s.wall_time})
+            inf_pr = s.stats.get("iterations", {}).get("inf_pr")
+            if inf_pr:  # IPOPT's (scaled) constraint violation at the guess: how good the seed was
+                out["start_infeasibility"] = float(inf_pr[0])
         if self.success:
             out.update({"mean_power_one_leg_W": self.mean_power, "mean_power_W": self.mean_power_legs})
         return out

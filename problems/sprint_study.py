@@ -168,8 +168,20 @@ def stored_formulation(point):
                                          "force_velocity_tails": point["model"] == "no_activation_dynamics"}
 
 
+# how IsokineticSprint.remesh_on_off guesses its first stage; a point whose rebalance failed with
+# another guess is solved again (from itself): before 2026-12-17 (a guess through the whole cycle,
+# 7.5-20 infeasible at the start without activation dynamics) 15 of the 38 stored points failed it
+REBALANCE_GUESS = "phase by phase"
+
+
 def is_current(args, point):
-    return stored_formulation(point) == formulation(args)
+    """Whether a stored point answers ``args`` as today's study would: its formulation, and a failed
+    mesh rebalance only if it was tried with today's guess (``REBALANCE_GUESS``)."""
+    if stored_formulation(point) != formulation(args):
+        return False
+    rebalance = point.get("mesh_rebalance") or {}
+    failed = bool(rebalance) and rebalance.get("status") != "already balanced" and "after" not in rebalance
+    return not (args.get("balanced_mesh") and failed and rebalance.get("guess") != REBALANCE_GUESS)
 
 
 def _log(message):  # from a worker process: progress of the continuation steps
@@ -244,7 +256,7 @@ def _rebalanced(on_off, settings, study):
     before = on_off.mesh_report()
     prob = IsokineticSprint(replace(settings, max_iter=study.rebalance_max_iter), on_off.problem.model)
     new = prob.rebalance_on_off(on_off)
-    record = {"before": dict(before, on_off_power_W=on_off.mean_power_legs), "time_s": None}
+    record = {"before": dict(before, on_off_power_W=on_off.mean_power_legs), "time_s": None, "guess": REBALANCE_GUESS}
     if new is on_off:
         record.update(status="already balanced", time_s=time.perf_counter() - t0)
         return on_off, record

@@ -209,6 +209,28 @@ def test_a_drifted_mesh_split_is_rebalanced_in_two_stages(solved):
         prob.remesh_on_off(on_off, counts[:-1])
 
 
+def test_a_remesh_without_activation_dynamics_starts_phase_by_phase():
+    """The stored 70 rpm point of the model without activation dynamics solved again on 72
+    intervals split over its phases: each new phase is guessed from the same phase of the optimum.
+    (A guess through the whole cycle gave each phase's last node the next phase's polynomial,
+    across a switch where an off muscle recoils at up to ~1000 l_opt/s: the start was 20
+    infeasible, and 10 of the sweep's 13 failed rebalances converge since.)"""
+    from pathlib import Path
+
+    from problems.sprint_study import resolve_stored_point
+
+    points = Path(__file__).parent.parent / "results" / "van_soest" / "points"
+    prob, on_off = resolve_stored_point(json.loads((points / "no_activation_dynamics_70rpm.json").read_text()))
+    assert on_off.success, on_off.status
+    fine = prob.rebalance_on_off(on_off, 72)
+    assert fine.success, fine.status
+    held = fine.stages[0]
+    assert held["phase_durations"] == "held"
+    assert held["start_infeasibility"] < 1.0  # 20 from the whole-cycle guess
+    assert sum(fine.phase_layout()[1]) == 72
+    assert fine.mean_power == pytest.approx(on_off.mean_power, rel=1e-3)
+
+
 def test_a_ten_rpm_step_holds_the_phase_durations_first():
     """From the stored 120 rpm point to 130 rpm in one step, in two stages (the phase durations
     stretched and held, then freed): the stored 130 rpm optimum within 0.1 %."""

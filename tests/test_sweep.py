@@ -328,6 +328,13 @@ def test_the_study_solves_a_point_of_another_formulation_again_from_itself(tmp_p
     # a point whose bound was not held to its on/off power (before 2026-12-17) is solved again
     unbounded = dict(r, formulation={"intervals": 60, "force_velocity_tails": True, "balanced_mesh": True})
     assert not sprint_study.is_current(args, unbounded)
+    # a failed mesh rebalance is tried again once the rebalance's guess has changed (2026-12-17)
+    current = dict(r, formulation=sprint_study.formulation(args))
+    failed = dict(current, mesh_rebalance={"status": "Maximum_Iterations_Exceeded", "before": {}})
+    assert sprint_study.is_current(args, current)
+    assert not sprint_study.is_current(args, failed)
+    assert sprint_study.is_current(args, dict(failed, mesh_rebalance={**failed["mesh_rebalance"],
+                                                                      "guess": sprint_study.REBALANCE_GUESS}))
     (tmp_path / "points").mkdir()
     write_point(tmp_path / "points", "standard_120rpm", dict(r, formulation=sprint_study.formulation(args)))
     write_point(tmp_path / "points", "standard_130rpm", dict(legacy, cadence_rpm=130.0, key="standard_130rpm"))
