@@ -79,7 +79,8 @@ def run_sweep(points, solve_point, folder, executor=None, workers=2, distance=No
     todo = [k for k in keys if k not in results]
     if results or stale:
         log(f"resuming: {len(results)} of {len(keys)} points already solved, {len(todo)} to go"
-            + (f" ({len(stale)} solved before with another formulation, each seeded by itself)" if stale else ""))
+            + (f" ({len(stale)} stored but not current (another formulation, or a step to retry), each seeded by "
+               f"itself)" if stale else ""))
     own = executor is None
     pool = executor or ProcessPoolExecutor(max_workers=workers)
     t0 = time.perf_counter()
@@ -112,17 +113,30 @@ def run_sweep(points, solve_point, folder, executor=None, workers=2, distance=No
         return sorted(pending, key=lambda k: 0.0 if k in ready else min(distance(args_of[k], args_of_seed[j])
                                                                          for j in solved()))
 
+    def waits(k):
+        """Whether a running point is less than half as far from k as the nearest solved one: k then
+        waits for it as its seed.  (In the sprint sweep from scratch each point of the model without
+        activation dynamics whose neighbours were all running started its own Hatze-rate homotopy
+        from the standard model; a cadence walk of twice the step still starts at once.)"""
+        if distance is None or k in ready or not running:
+            return False
+        best = min((distance(args_of[k], args_of_seed[j]) for j in solved()), default=float("inf"))
+        return any(2.0 * distance(args_of[k], args_of[j]) < best for j in running.values())
+
     try:
         pending = list(todo)
         while pending or running:
-            # keep the pool busy, nearest-to-solved first (better seeds)
-            # with a distance, the first point (the anchor) runs alone: the others wait for a seed
+            # keep the pool busy, nearest-to-solved first (better seeds), except points whose better
+            # seed is still running; with a distance, the first point (the anchor) runs alone
             while pending:
                 pending = order(pending)
                 anchor = distance is not None and not solved() and pending[0] not in ready
                 if len(running) >= (1 if anchor else max(workers, 1)):
                     break
-                k = pending.pop(0)
+                k = next((j for j in pending if not waits(j)), None)
+                if k is None:
+                    break
+                pending.remove(k)
                 running[pool.submit(_guarded, solve_point, args_of[k], nearest_solved(k))] = k
             finished, _ = wait(list(running), return_when=FIRST_COMPLETED)
             for fut in finished:

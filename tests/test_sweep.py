@@ -462,3 +462,26 @@ def test_a_cold_start_away_from_its_cadences_is_flagged(monkeypatch):
     near = sprint_study.solve_point(sprint_study.point_args(settings, "standard", 120.0), study=settings)
     assert not far["success"] and "free STIM: Infeasible_Problem_Detected" in far["status"]
     assert "200 rpm" in far["cold_start_warning"] and "cold_start_warning" not in near
+
+
+def test_a_point_waits_for_a_much_closer_seed_that_is_still_running(tmp_path):
+    """Two groups (as the two sprint models), the second seeded across groups only at its first
+    point: while B2 runs from A2 (slow, like the Hatze-rate homotopy), B1 and B3 wait for it
+    instead of each starting from A1 and A3."""
+    import time
+
+    pts = [(f"{g}{x}", {"g": g, "x": float(x)}) for g in "AB" for x in sorted(range(5), key=lambda x: abs(x - 2))]
+    seeds = {}
+
+    def solve(args, seed):
+        time.sleep(0.3 if args["g"] == "B" and seed and seed["key"][0] == "A" else 0.05)
+        seeds[f"{args['g']}{args['x']:g}"] = None if seed is None else seed["key"]
+        return {"success": True, "status": "ok"}
+
+    def dist(a, b):
+        return abs(a["x"] - b["x"]) + (0 if a["g"] == b["g"] else 1e4)
+
+    with ThreadPoolExecutor(2) as ex:
+        run_sweep(pts, solve, tmp_path, executor=ex, workers=2, distance=dist, log=lambda *a: None)
+    assert [k for k, s in seeds.items() if k[0] == "B" and s[0] == "A"] == ["B2"]
+    assert seeds["B1"] == seeds["B3"] == "B2"
