@@ -319,10 +319,14 @@ def solve_point(args, seed=None, study: "SprintStudySettings | None" = None):
             out.update(success=False, status=f"on/off: {on_off.status}", time_s=time.perf_counter() - t0)
             return out
     out.update({"on_off_status": on_off.status, "order_updates": getattr(on_off, "order_history", None)})
+    # wall time [s] of each part of the point (benchmarks/sprint_sweep.py adds them up): its on/off
+    # optimum (cold chain, walk or homotopy, builds included), mesh rebalance, bound, checks
+    timing = out["timing_s"] = {"on_off": time.perf_counter() - t0}
     if args.get("balanced_mesh") and not is_smooth(on_off):
         on_off, out["mesh_rebalance"] = _rebalanced(on_off, settings, study)
         _log(f"    {args['model']} {args['cadence_rpm']:g} rpm, mesh rebalanced: {out['mesh_rebalance']['status']}")
     out["mesh"] = on_off.mesh_report()
+    t_part = time.perf_counter()
     # the bound with its own budget (continuation steps have fewer); if it fails the on/off optimum
     # stands, without a bound
     bound = None
@@ -332,6 +336,8 @@ def solve_point(args, seed=None, study: "SprintStudySettings | None" = None):
     else:
         out["free_bound_status"] = "not solved (SprintStudySettings.free_stim_after_smooth)"
     out["free_power_W"] = bound.mean_power_legs if bound is not None and bound.success else None
+    timing["bound"] = time.perf_counter() - t_part
+    t_part = time.perf_counter()
     tr = on_off.trajectory(361)
     s = (tr.time_s.to_numpy() - tr.time_s.iloc[0]) / prob.period
     resim = on_off.resimulate()
@@ -353,6 +359,8 @@ def solve_point(args, seed=None, study: "SprintStudySettings | None" = None):
         "on_off_solve_s": on_off.solve_time,
         "muscles": list(prob.model.names),
     })
+    timing["checks"] = time.perf_counter() - t_part
+    timing["rebalance"] = (out.get("mesh_rebalance") or {}).get("time_s") or 0.0
     out["time_s"] = time.perf_counter() - t0
     free = (f"free {out['free_power_W']:.0f} W" if out["free_power_W"] is not None
             else f"free STIM: {out['free_bound_status']}")
