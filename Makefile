@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test sprint-sweep benchmark benchmark-sprint benchmark-startup opensim-reference opensim-geometry clean
+.PHONY: run test sprint-sweep benchmark benchmark-sprint benchmark-sweep benchmark-startup opensim-reference opensim-geometry clean
 
 $(STAMP): pyproject.toml
 	test -d $(VENV) || $(PYTHON) -m venv $(VENV)
@@ -45,6 +45,11 @@ benchmark: $(STAMP)
 # collocation vs forward simulation + differential evolution at 120 rpm (~15 min)
 benchmark-sprint: $(STAMP)
 	$(BIN)/python benchmarks/sprint_120.py
+
+# the power-cadence sweep from scratch, both models, timed point by point, with a cold start at
+# every standard cadence as the baseline (about 1 h)
+benchmark-sweep: $(STAMP)
+	$(BIN)/python benchmarks/sprint_sweep.py
 
 # the start-up from a cold start, stage by stage, the four-group continuation and the
 # no-continuation baseline (~40 min)

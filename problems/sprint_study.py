@@ -400,7 +400,8 @@ def run_study(settings: SprintStudySettings, out="results/van_soest", executor=N
         neighbours = {k: (a, r) for k, (a, r) in stored.items() if k not in own}
         results = run_sweep(points, partial(solve_point, study=settings), out / "points", executor=executor,
                             workers=settings.workers, distance=partial(distance, no_activation_from=settings.no_activation_from),
-                            log=log, retry_failed=retry_failed, current=is_current, seeds=seeds, neighbours=neighbours)
+                            log=log, retry_failed=retry_failed, current=is_current, seeds=seeds, neighbours=neighbours,
+                            first=first_points(points))
     else:  # already read by stored_points where of this formulation
         results = {k: stored[k][1] if k in stored else load_point(out / "points", k) for k, _ in points}
     # the tables cover every stored point of this formulation, not only this run's (a one-cadence
@@ -422,6 +423,18 @@ def run_study(settings: SprintStudySettings, out="results/van_soest", executor=N
                                           if v.get("best_resimulated_cadence_rpm") != v["optimal_cadence_rpm"] else "")
                                        for m, v in summary["models"].items() if v.get("optimal_cadence_rpm")))
     return summary
+
+
+def first_points(points):
+    """The key of each model's point nearest 120 rpm: every other point of its model is continued
+    from it, and the one of the model without activation dynamics (the Hatze-rate homotopy, ~10 min)
+    is the longest point of a sweep from scratch, so it starts as soon as its seed is solved."""
+    nearest = {}
+    for key, args in points:
+        m, d = args["model"], abs(args["cadence_rpm"] - 120.0)
+        if m not in nearest or d < nearest[m][0]:
+            nearest[m] = (d, key)
+    return [key for _, key in nearest.values()]
 
 
 def stored_points(folder, settings: SprintStudySettings):

@@ -46,7 +46,7 @@ def write_point(folder, key, data):
 
 
 def run_sweep(points, solve_point, folder, executor=None, workers=2, distance=None, log=print, retry_failed=True,
-              current=None, seeds=None, neighbours=None):
+              current=None, seeds=None, neighbours=None, first=()):
     """Solve every point not yet solved; returns {key: result dict}.
 
     ``points``: list of (key, args) with a unique string key; ``solve_point(args, seed)`` returns a
@@ -58,7 +58,9 @@ def run_sweep(points, solve_point, folder, executor=None, workers=2, distance=No
     formulation); one that does not is solved again, seeded by its own old result.  ``seeds``:
     {key: result} seeds to use for those points instead of the nearest solved one.  ``neighbours``:
     {key: (args, result)} solved points outside the sweep (stored by earlier runs), seed
-    candidates like the sweep's own solved points; with ``distance`` they remove the anchor."""
+    candidates like the sweep's own solved points; with ``distance`` they remove the anchor.
+    ``first``: keys to start before the others once they can (a point that seeds many others and
+    takes long: the sprint sweep's first point of the model without activation dynamics)."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     if not points:
@@ -107,11 +109,13 @@ def run_sweep(points, solve_point, folder, executor=None, workers=2, distance=No
         best = min((distance(args_of[k], args_of_seed[j]), j) for j in solved())
         return result_of(best[1])
 
-    def order(pending):  # points with their seed at hand first
-        if distance is None or not solved():
+    early = set(first or ())
+
+    def order(pending):  # points with their seed at hand first, then ``first``, then the nearest-seeded
+        if distance is None or not solved():  # the anchor stays the first of ``points``
             return sorted(pending, key=lambda k: k not in ready)
-        return sorted(pending, key=lambda k: 0.0 if k in ready else min(distance(args_of[k], args_of_seed[j])
-                                                                         for j in solved()))
+        return sorted(pending, key=lambda k: (k not in ready, k not in early,
+                                              min(distance(args_of[k], args_of_seed[j]) for j in solved())))
 
     def waits(k):
         """Whether a running point is less than half as far from k as the nearest solved one: k then

@@ -485,3 +485,26 @@ def test_a_point_waits_for_a_much_closer_seed_that_is_still_running(tmp_path):
         run_sweep(pts, solve, tmp_path, executor=ex, workers=2, distance=dist, log=lambda *a: None)
     assert [k for k, s in seeds.items() if k[0] == "B" and s[0] == "A"] == ["B2"]
     assert seeds["B1"] == seeds["B3"] == "B2"
+
+
+def test_the_first_point_of_the_second_group_starts_before_the_first_groups_walk(tmp_path):
+    """``first``: B2 (seeded across groups, the long one) starts as soon as A2 is solved, beside
+    A1/A3, not after all of group A; the sprint study names each model's point nearest 120 rpm."""
+    from problems.sprint_study import SprintStudySettings, first_points, point_args, point_key
+
+    pts = [(f"{g}{x}", {"g": g, "x": float(x)}) for g in "AB" for x in sorted(range(5), key=lambda x: abs(x - 2))]
+    started = []
+
+    def solve(args, seed):
+        started.append(f"{args['g']}{args['x']:g}")
+        return {"success": True, "status": "ok"}
+
+    def dist(a, b):
+        return abs(a["x"] - b["x"]) + (0 if a["g"] == b["g"] else 1e4)
+
+    with ThreadPoolExecutor(1) as ex:
+        run_sweep(pts, solve, tmp_path, executor=ex, workers=1, distance=dist, log=lambda *a: None, first=["B2"])
+    assert started[:2] == ["A2", "B2"]
+    settings = SprintStudySettings(cadences_rpm=(60.0, 110.0, 140.0))
+    points = [(point_key(m, c), point_args(settings, m, c)) for m in settings.models for c in settings.cadences_rpm]
+    assert sorted(first_points(points)) == ["no_activation_dynamics_110rpm", "standard_110rpm"]
