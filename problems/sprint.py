@@ -1080,10 +1080,12 @@ def continue_to_no_activation(settings: SprintSettings, source, model=None, log=
     different muscles run into each other on the way and a phase order cannot follow them (README,
     Known limitations).  Hatze's rate
     constant m is raised by ``rate_factor`` per step (calcium follows STIM ever faster; steps
-    shrink to ``min_rate_factor`` after a failure and grow back) up to ``max_rate_factor``, then
-    gamma = STIM is solved from there (or from the fastest m reached).  Every step uses the linear
-    force-velocity tails of the target model.  ``on_step(problem, solution)`` sees each converged
-    step.  ``hard_switches``: then phases (exact on/off) seeded by that smooth optimum
+    shrink to ``min_rate_factor`` after a failure and grow back) up to ``max_rate_factor``.  Every
+    step uses the linear force-velocity tails of the target model.  ``on_step(problem, solution)``
+    sees each converged step.  ``hard_switches`` (default): then phases (exact on/off) at the fastest
+    m reached, seeded by its smooth optimum, and gamma = c STIM with those phases
+    (:func:`_phases_by_hatze_rate`); if that fails, or without ``hard_switches``, gamma = c STIM
+    with smooth switches from the fastest m, then phases seeded by that smooth optimum
     (:meth:`IsokineticSprint.solve_on_off_from_smooth`), returned where they converge, else the
     smooth optimum.  Returns (problem, solution, steps)."""
     if not rate_factor > 1 or not max_rate_factor > 1 or not 1 < min_rate_factor <= rate_factor:
@@ -1118,16 +1120,55 @@ def continue_to_no_activation(settings: SprintSettings, source, model=None, log=
         else:  # gamma = STIM from the fastest converged m
             break
     final = IsokineticSprint(replace(settings, activation_dynamics=False), model)
-    # from the last m's own states: at 120 rpm, m x 16 -> gamma = STIM converged that way (1288
-    # iterations), the simulated guess failed from m x 32 (restoration).  Fragile: in a run whose
-    # guesses sampled phase boundaries exactly (taken out again) the same step ended in restoration
-    # (431 iterations); phases straight from m x 16 ran out of 2000 iterations
+    if hard_switches:
+        # phases at the fastest m from its smooth optimum (the model unchanged), then gamma = c STIM
+        # with those phases: at 120 rpm from the stored standard point and from the cold optimum,
+        # 165 + 359 and 258 + 246 iterations (62 and 65 s), 1491.3 and 1491.5 W (re-simulated
+        # 1491.0 and 1491.3 W).  The smooth step to gamma = c STIM it replaces took 1288
+        # iterations, and phases from its end 581 more (375 s, 1490.3 W); that step ended in
+        # restoration or ran out of 2000 iterations from m x 16 optima 0.01 W from one it
+        # converged from.  It stays the fallback
+        exact = _phases_by_hatze_rate(prob, sol, final, steps, log, doublings=0)
+        if exact.success:
+            return final, exact, steps
+    # from the last m's own states (phases straight from the m x 16 smooth optimum, model and
+    # switches changed at once, ran out of 2000 iterations)
     out = final.solve_smooth_on_off(sol)
     record(final, out, "gamma = c STIM")
     if not (out.success and hard_switches):
         return final, out, steps
     exact = _phases_from_smooth(final, out, steps, log)
     return final, (exact if exact.success else out), steps
+
+
+def _phases_by_hatze_rate(fast, smooth, final, steps, log=None, doublings=0):
+    """Phases (hard switches) at the fastest converged m of the homotopy, seeded by its smooth
+    optimum; m doubled ``doublings`` times with those phases; then gamma = c STIM with the same
+    phases (``final``).  With one doubling, at 120 rpm from the stored standard point: 324, 174 (m x
+    32; m x 64 ended infeasible) and 250 iterations, 1486.1 W, 0.3 % below gamma = c STIM straight
+    from m x 16 (continue_to_no_activation)."""
+    m = fast.model.muscles.activation_dynamics.m
+
+    def record(sol, label, how):
+        steps.append(dict(sol.summary(), hatze_m=label, hard_switches=how,
+                          **({"mean_power_W": sol.mean_power_legs} if sol.success else {})))
+        if log:
+            log(f"    on/off {final.settings.cadence_rpm:g} rpm with phases, Hatze m {label}: {sol.status}")
+
+    on = fast.solve_on_off_from_smooth(smooth)
+    record(on, f"{m:g} 1/s", "phases seeded by the smooth optimum")
+    if not on.success:
+        return on
+    for _ in range(doublings):
+        m *= 2.0
+        nxt = fast.with_hatze_rate(m).solve_on_off_continued(on, update_order=False)
+        record(nxt, f"{m:g} 1/s", "phases continued in m")
+        if not nxt.success:
+            break
+        on = nxt
+    out = final.solve_on_off_continued(on, update_order=False)
+    record(out, "gamma = c STIM", "phases continued from the fastest m")
+    return out
 
 
 def _phases_from_smooth(prob, smooth, steps, log=None):

@@ -566,7 +566,7 @@ def hatze_rate_table(point):
             continue
         m = None if exact or label.startswith("gamma") else float(label.split()[0])  # None: gamma = c STIM
         rows.append({"hatze_m_per_s": m, "calcium_time_constant_ms": 0.0 if m is None else 1e3 / m,
-                     "switches": "hard (phases)" if exact else "smooth",
+                     "switches": "hard (phases)" if exact or st.get("hard_switches") else "smooth",
                      "on_off_power_W": st["mean_power_W"],
                      "iterations": st.get("iterations"), "solve_time_s": st.get("build_and_solve_time_s")})
     return pd.DataFrame(rows) if rows else None

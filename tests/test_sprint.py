@@ -481,16 +481,13 @@ def test_simulated_guess_satisfies_the_muscle_equilibrium_of_the_model_without_a
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason="the last smooth step (gamma = c STIM) is path-sensitive: from the "
-                   "stored 120 rpm point re-solved on 2026-12-17 it ran out of 2000 iterations, from the cold "
-                   "optimum it ended Restoration_Failed, from the stored point before it converged")
 def test_hatze_rate_homotopy_reaches_the_model_without_activation_dynamics():
-    """Standard on/off -> gamma = c STIM at 120 rpm (~7 min): every step converges, power rises
-    with Hatze's rate m (a faster active state), and the end (phases seeded by the smooth
-    optimum) re-simulates with hard switches within 0.5 %.  From the stored standard point, where
-    the study starts it.  Every step up to m x 16 converges from each start tried; the two runs
-    whose last step failed had reached the same smooth optimum there (1490.025 W at m = 180 1/s),
-    the one that converged another (1490.015 W): a known failure, kept visible (xfail)."""
+    """Standard on/off -> gamma = c STIM at 120 rpm (~5 min): every step converges, power rises
+    with Hatze's rate m (a faster active state), and the end (phases at m x 16 from its smooth
+    optimum, then gamma = c STIM with those phases) re-simulates with hard switches within 0.5 %.
+    From the stored standard point, where the study starts it.  (Until 2026-12-17 the end was a
+    smooth step to gamma = c STIM, path-sensitive: it failed from two m x 16 optima 0.01 W from one
+    it converged from, and this test was an xfail.)"""
     from pathlib import Path
 
     from problems.sprint import StoredOnOff, continue_to_no_activation
@@ -501,6 +498,7 @@ def test_hatze_rate_homotopy_reaches_the_model_without_activation_dynamics():
                                                 StoredOnOff.from_dict(point["on_off_seed"]))
     assert sol.success, steps
     assert not new.settings.activation_dynamics and sol.kind == "on_off"  # hard switches at the end
+    assert [st.get("hard_switches") is not None for st in steps[-2:]] == [True, True]  # not the fallback
     powers = [st["mean_power_W"] for st in steps if st["success"]]
     assert powers[-1] > powers[0] and powers[1] > powers[0]
     assert sol.resimulate() == pytest.approx(sol.mean_power, rel=5e-3)
@@ -526,6 +524,12 @@ def test_hatze_rate_table_reads_the_homotopy_steps_of_a_point():
     assert list(t.switches) == ["smooth"] * 3 + ["hard (phases)"]
     assert t.calcium_time_constant_ms.iloc[0] == pytest.approx(1e3 / 11.25)
     assert np.isnan(t.hatze_m_per_s.iloc[-1]) and t.calcium_time_constant_ms.iloc[-1] == 0.0
+    # today's end of the homotopy: phases at the fastest m, then gamma = c STIM with them
+    phases = [{"hatze_m": "180 1/s", "success": True, "mean_power_W": 1490.0, "hard_switches": "phases seeded by"},
+              {"hatze_m": "gamma = c STIM", "success": True, "mean_power_W": 1491.0, "hard_switches": "phases continued"}]
+    t = hatze_rate_table({"success": True, "cadence_rpm": 120.0, "continuation": steps[:3] + phases})
+    assert list(t.switches) == ["smooth", "smooth", "hard (phases)", "hard (phases)"]
+    assert list(t.hatze_m_per_s.iloc[:3]) == [11.25, 22.5, 180.0] and np.isnan(t.hatze_m_per_s.iloc[-1])
     assert hatze_rate_table({"success": False, "continuation": steps}) is None
     assert hatze_rate_table({"success": True, "continuation": [{"cadence_rpm": 125.0, "success": True}]}) is None
     # a point replaced by another branch (sprint_study.follow_branch) keeps the homotopy it replaced
@@ -582,3 +586,40 @@ def test_the_model_without_activation_dynamics_steps_in_cadence_from_its_phases(
     assert tr.constraint_violation(tr.initial_guess(guess)) < 1e-5
     polynomials = _CycleGuess(sol.solution, ocp.sprint_phase_guess, prob.period)
     assert tr.constraint_violation(tr.initial_guess(polynomials)) > 1.0
+
+
+def test_the_homotopy_ends_with_phases_continued_from_the_fastest_rate():
+    """The end of the Hatze-rate homotopy (stubs, no solve): phases at the fastest m from its smooth
+    optimum, m doubled with those phases (a failed doubling keeps the last), then gamma = c STIM
+    with them; every step is recorded with its m and how its switches were held."""
+    from types import SimpleNamespace
+
+    from problems.sprint import _phases_by_hatze_rate
+
+    class Sol:
+        def __init__(self, ok, power=1.0):
+            self.success, self.status, self.mean_power_legs = ok, "Solve_Succeeded" if ok else "Infeasible", power
+
+        def summary(self):
+            return {"success": self.success, "formulation": "on_off"}
+
+    calls = []
+
+    def problem(m, continued_ok=True):
+        def with_hatze_rate(m2):
+            return problem(m2, continued_ok=False)  # the doubling fails
+
+        def continued(source, update_order):
+            calls.append((m, source.mean_power_legs))
+            return Sol(continued_ok, 3.0)
+        return SimpleNamespace(model=SimpleNamespace(muscles=SimpleNamespace(activation_dynamics=SimpleNamespace(m=m))),
+                               settings=SimpleNamespace(cadence_rpm=120.0), with_hatze_rate=with_hatze_rate,
+                               solve_on_off_from_smooth=lambda smooth: Sol(True, 2.0), solve_on_off_continued=continued)
+
+    steps = []
+    out = _phases_by_hatze_rate(problem(180.0), "smooth", problem(None), steps, doublings=1)
+    assert out.success and out.mean_power_legs == 3.0
+    assert calls == [(360.0, 2.0), (None, 2.0)]  # the failed m x 2 is skipped: gamma = STIM from m = 180
+    assert [(st["hatze_m"], st["success"]) for st in steps] == [("180 1/s", True), ("360 1/s", False),
+                                                                 ("gamma = c STIM", True)]
+    assert all(st["hard_switches"] for st in steps)
