@@ -12,7 +12,7 @@ Baseline in the same run (``--baseline``, on by default): the same per-point wor
 at every cadence of the standard model (no continuation), on the same 2 workers.
 
 Writes results/benchmarks/sprint_sweep.json and .png.  Run: .venv/bin/python benchmarks/sprint_sweep.py
-(about 40-60 min with the baseline on a quiet machine).
+(about 1 h on 2 cores: 42 min of sweep and 20 min of baseline, 2026-12-17).
 """
 from __future__ import annotations
 

@@ -114,18 +114,19 @@ def run_sweep(points, solve_point, folder, executor=None, workers=2, distance=No
     def order(pending):  # points with their seed at hand first, then ``first``, then the nearest-seeded
         if distance is None or not solved():  # the anchor stays the first of ``points``
             return sorted(pending, key=lambda k: k not in ready)
-        return sorted(pending, key=lambda k: (k not in ready, k not in early,
-                                              min(distance(args_of[k], args_of_seed[j]) for j in solved())))
+        return sorted(pending, key=lambda k: (k not in ready, k not in early, seed_distance(k)))
+
+    def seed_distance(k):  # to the nearest solved point
+        return min((distance(args_of[k], args_of_seed[j]) for j in solved()), default=float("inf"))
 
     def waits(k):
         """Whether a running point is less than half as far from k as the nearest solved one: k then
-        waits for it as its seed.  (In the sprint sweep from scratch each point of the model without
-        activation dynamics whose neighbours were all running started its own Hatze-rate homotopy
-        from the standard model; a cadence walk of twice the step still starts at once.)"""
+        waits for it as its seed.  (Without it, in the sprint sweep from scratch, a point of the
+        model without activation dynamics whose neighbours of its model were all running would start
+        its own Hatze-rate homotopy from the standard model; a walk of twice the step starts at once.)"""
         if distance is None or k in ready or not running:
             return False
-        best = min((distance(args_of[k], args_of_seed[j]) for j in solved()), default=float("inf"))
-        return any(2.0 * distance(args_of[k], args_of[j]) < best for j in running.values())
+        return any(2.0 * distance(args_of[k], args_of[j]) < seed_distance(k) for j in running.values())
 
     try:
         pending = list(todo)
