@@ -126,7 +126,8 @@ def run_sweep(points, solve_point, folder, executor=None, workers=2, distance=No
         its own Hatze-rate homotopy from the standard model; a walk of twice the step starts at once.)"""
         if distance is None or k in ready or not running:
             return False
-        return any(2.0 * distance(args_of[k], args_of[j]) < seed_distance(k) for j in running.values())
+        best = seed_distance(k)
+        return any(2.0 * distance(args_of[k], args_of[j]) < best for j in running.values())
 
     try:
         pending = list(todo)
