@@ -18,9 +18,13 @@ with a nonzero second derivative in an integral (their Hessian couples every nod
 """
 from __future__ import annotations
 
+import hashlib
+
 import casadi as ca
 import numpy as np
 import scipy.sparse as sps
+
+from .compiled import compiled, compiled_source
 
 
 def _linear_map(expr, w, p):
@@ -82,9 +86,10 @@ class NodeAssembly:
     """What the assembly needs of a transcription, computed once: per phase the node inputs as
     linear maps of the NLP variables, the multipliers' rows, and symbolic node derivatives."""
 
-    def __init__(self, tr):
+    def __init__(self, tr, compiled=False):
         self.tr = tr
         self.applies = False
+        self.compiled = bool(compiled)  # node functions as compiled C (ocp.compiled)
         ocp = tr.ocp
         w, p = tr.w, tr.constants_mx
         self.nw, self.n_p, self.ng = w.numel(), p.numel(), tr.lbg.size
@@ -153,23 +158,10 @@ class NodeAssembly:
         d = len(terms["dynamics_rows"])
         if nx and d * N != n_c:
             return None
-        t_s, T_s = ca.SX.sym("t"), ca.SX.sym("T")
-        x_s, u_s, z_s = ca.SX.sym("x", nx), ca.SX.sym("u", nu), ca.SX.sym("z", nz)
-        P_s, c_s, s_s = ca.SX.sym("P", n_pp), ca.SX.sym("c", n_cc), ca.SX.sym("s", n_ss)
-        a_dyn, a_path, a_quad = ca.SX.sym("a_dyn", nx), ca.SX.sym("a_path", n_path), ca.SX.sym("a_quad", n_q)
-        xdot, path, quad = F(t_s, x_s, u_s, z_s, P_s, c_s, s_s)
-        y = ca.vertcat(t_s, T_s, x_s, u_s, z_s, P_s)
         # differentiate only in what varies (a fixed phase time is a constant: in a fixed-time
         # sprint cycle its terms were 40 % of the node Hessian's instructions)
         active = np.flatnonzero(np.diff(ymap[0].indptr).reshape(n_c, ny).any(axis=0))
-        ya = y[active.tolist()]
-        outs = ca.vertcat(T_s * xdot, path, T_s * quad)
-        ell = ca.dot(ca.vertcat(a_dyn, a_path, a_quad), outs)
-        Hn = ca.hessian(ell, ya)[0]
-        Jn = ca.jacobian(outs, ya)
-        inputs = [t_s, T_s, x_s, u_s, z_s, P_s, c_s, s_s]
-        hr, hc = (active[np.asarray(v, int)] for v in Hn.sparsity().get_triplet())
-        jr, jc = Jn.sparsity().get_triplet()
+        hessian, jacobian, (hr, hc), (jr, jc) = _node_derivatives(F, active, self.compiled)
         # multipliers: node k d + j - 1 <- collocation rows row_j + i + nx k
         dyn_rows = np.zeros((nx, n_c), int)
         for j, row in enumerate(terms["dynamics_rows"]):
@@ -184,9 +176,8 @@ class NodeAssembly:
         xscale = np.asarray(terms["xscale"], float)
         return dict(
             n_c=n_c, N=N, ny=ny, nx=nx, nu=nu, nz=nz, n_cc=n_cc, n_path=n_path, n_q=n_q, ymap=ymap, cmap=cmap,
-            hessian=ca.Function("node_hessian", inputs + [a_dyn, a_path, a_quad], [Hn.nz[:]]),
-            jacobian=ca.Function("node_jacobian", inputs, [Jn.nz[:]]),
-            h_rows=hr, h_cols=hc, j_rows=np.asarray(jr, int), j_cols=active[np.asarray(jc, int)],
+            hessian=hessian, jacobian=jacobian,
+            h_rows=hr, h_cols=hc, j_rows=jr, j_cols=jc,
             dyn_rows=dyn_rows, dyn_coef=-1.0 / (N * xscale) if nx else np.zeros(0),
             path_rows=path_rows, path_coef=1.0 / path_sc if n_path else np.zeros(0),
             quad_weights=terms["quad_weights"], integrals=[int(self.first[i]) for i in terms["integral_placeholders"]])
@@ -311,3 +302,40 @@ class NodeAssembly:
             J = J + ca.mtimes(_to_dm(put), ca.mtimes(Gb, Jb))
         g = ca.Function("g", [tr.w, tr.constants_mx], [tr.g])(xs, ps)
         return ca.Function("nlp_jac_g", [xs, ps], [g, J], ["x", "p"], ["g", "jac_g_x"])
+
+
+_derivatives: dict = {}  # (node function's code, active inputs, compiled) -> _node_derivatives' result
+
+
+def _node_derivatives(F, active, compile_them):
+    """(node Hessian, node Jacobian, Hessian (rows, cols), Jacobian (rows, cols)) of node function
+    ``F`` in its inputs y = (t, T, x, u, z, P) at positions ``active``.  Built once per process for
+    each distinct F (the phases of one model share it; on/off sprint: 16 symbolic Hessians were
+    0.5 s of each build, their code generation for the compiler 2 s)."""
+    code = compiled_source(F).replace(F.name(), "rhs")
+    key = (hashlib.sha256(code.encode()).hexdigest(), tuple(int(a) for a in active), bool(compile_them))
+    if key in _derivatives:
+        return _derivatives[key]
+    nx, nu, nz = F.size1_in(1), F.size1_in(2), F.size1_in(3)
+    n_pp, n_cc, n_ss = F.size1_in(4), F.size1_in(5), F.size1_in(6)
+    n_path, n_q = F.size1_out(1), F.size1_out(2)
+    t_s, T_s = ca.SX.sym("t"), ca.SX.sym("T")
+    x_s, u_s, z_s = ca.SX.sym("x", nx), ca.SX.sym("u", nu), ca.SX.sym("z", nz)
+    P_s, c_s, s_s = ca.SX.sym("P", n_pp), ca.SX.sym("c", n_cc), ca.SX.sym("s", n_ss)
+    a_dyn, a_path, a_quad = ca.SX.sym("a_dyn", nx), ca.SX.sym("a_path", n_path), ca.SX.sym("a_quad", n_q)
+    xdot, path, quad = F(t_s, x_s, u_s, z_s, P_s, c_s, s_s)
+    y = ca.vertcat(t_s, T_s, x_s, u_s, z_s, P_s)
+    ya = y[[int(a) for a in active]]
+    outs = ca.vertcat(T_s * xdot, path, T_s * quad)
+    ell = ca.dot(ca.vertcat(a_dyn, a_path, a_quad), outs)
+    Hn = ca.hessian(ell, ya)[0]
+    Jn = ca.jacobian(outs, ya)
+    inputs = [t_s, T_s, x_s, u_s, z_s, P_s, c_s, s_s]
+    hr, hc = (active[np.asarray(v, int)] for v in Hn.sparsity().get_triplet())
+    jr, jc = Jn.sparsity().get_triplet()
+    hessian = ca.Function("node_hessian", inputs + [a_dyn, a_path, a_quad], [Hn.nz[:]])
+    jacobian = ca.Function("node_jacobian", inputs, [Jn.nz[:]])
+    if compile_them:
+        hessian, jacobian = compiled(hessian), compiled(jacobian)
+    out = _derivatives[key] = (hessian, jacobian, (hr, hc), (np.asarray(jr, int), active[np.asarray(jc, int)]))
+    return out

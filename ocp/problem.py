@@ -72,6 +72,7 @@ class Signal:
     name: str
     symbol: Any
     function: Any
+    held: bool = False  # one value over the whole phase (Phase.constant): needs no fixed node times
 
     @property
     def size(self):
@@ -79,6 +80,8 @@ class Signal:
 
     def values(self, times):
         t = np.asarray(times, float)
+        if self.held:
+            return np.repeat(np.asarray(self.function, float).reshape(self.size, 1), t.size, axis=1)
         vals = np.asarray(self.function(t), float)
         if vals.size != self.size * t.size or not np.all(np.isfinite(vals)):
             raise ValueError(f"signal '{self.name}': function(t) must give {self.size} finite value(s) per time "
@@ -200,9 +203,30 @@ class Phase:
         self.signals.append(sig)
         return sig.symbol
 
+    def constant(self, name, value, *, size=None):
+        """A value held over this phase (the same at every node), not optimised: e.g. the
+        excitation pattern of an on/off phase.  Unlike a problem constant it leaves phases of the
+        same model with the same node function (only its value differs), and unlike a signal it
+        needs no fixed node times.  :meth:`set_signal` changes it without rebuilding."""
+        value = np.atleast_1d(np.asarray(value, dtype=float)).ravel()
+        n = value.size if size is None else int(size)
+        if value.size not in (1, n) or not np.all(np.isfinite(value)):
+            raise ValueError(f"phase '{self.name}': constant '{name}' needs {n} finite value(s), got {value}.")
+        if any(v.name == name for v in self.variables) or any(g.name == name for g in self.signals):
+            raise ValueError(f"phase '{self.name}': a variable or signal named '{name}' already exists.")
+        sig = Signal(name, ca.SX.sym(name, n), np.broadcast_to(value, (n,)).copy(), held=True)
+        self.signals.append(sig)
+        return sig.symbol
+
     def set_signal(self, name, function):
         for g in self.signals:
             if g.name == name:
+                if g.held:
+                    value = np.atleast_1d(np.asarray(function, float)).ravel()
+                    if value.size not in (1, g.size):
+                        raise ValueError(f"phase constant '{name}' needs {g.size} value(s), got {value.size}.")
+                    g.function = np.broadcast_to(value, (g.size,)).copy()
+                    return
                 g.function = function
                 return
         raise KeyError(f"phase '{self.name}' has no signal '{name}'; it has {[g.name for g in self.signals]}.")

@@ -28,12 +28,15 @@ class IpoptSolver:
 
     def __init__(self, tol=1e-8, max_iter=3000, linear_solver="mumps", hessian="exact",
                  print_level=0, expand=False, mu_strategy="adaptive", symbolic="MX", options=None, warm_start=False,
-                 assembled=True):
+                 assembled=True, compiled=False):
         if hessian not in ("exact", "limited-memory"):
             raise ValueError("hessian must be 'exact' or 'limited-memory'.")
         # the constraint Jacobian and exact Hessian assembled node by node (ocp.hessian) where that
         # applies, else CasADi's
         self.assembled = bool(assembled)
+        # the assembly's node functions compiled to C (ocp.compiled; 10x faster to evaluate, cached
+        # on disk, compiled once per model); off or failing: evaluated by CasADi
+        self.compiled = bool(compiled)
         self.tol, self.max_iter, self.linear_solver = tol, max_iter, linear_solver
         self.hessian, self.print_level, self.expand = hessian, print_level, expand
         self.symbolic = symbolic
@@ -44,7 +47,7 @@ class IpoptSolver:
 
     def _key(self):
         return (self.tol, self.max_iter, self.linear_solver, self.hessian, self.print_level, self.expand, self.symbolic,
-                self.assembled, tuple(sorted(self.options.items())))
+                self.assembled, self.compiled, tuple(sorted(self.options.items())))
 
     def build(self, problem):
         cache = getattr(problem, "_nlp_cache", None)
@@ -60,13 +63,17 @@ class IpoptSolver:
             # CasADi function names allow letters, digits and single underscores ('117.5rpm' is not one)
             name = re.sub(r"_+", "_", re.sub(r"[^A-Za-z0-9]", "_", f"solver_{problem.name}")).rstrip("_")
             if self.assembled:
-                if not hasattr(tr, "node_assembly"):
-                    na = NodeAssembly(tr)
-                    tr.node_assembly = (na.hessian(), na.jacobian()) if na.applies else None
-                if tr.node_assembly is not None:
-                    opts["jac_g"] = tr.node_assembly[1]
+                cached = getattr(tr, "node_assemblies", None)
+                if cached is None:
+                    cached = tr.node_assemblies = {}
+                if self.compiled not in cached:
+                    na = NodeAssembly(tr, compiled=self.compiled)
+                    cached[self.compiled] = (na.hessian(), na.jacobian()) if na.applies else None
+                assembly = tr.node_assembly = cached[self.compiled]
+                if assembly is not None:
+                    opts["jac_g"] = assembly[1]
                     if self.hessian == "exact":
-                        opts["hess_lag"] = tr.node_assembly[0]
+                        opts["hess_lag"] = assembly[0]
             solver = ca.nlpsol(name, "ipopt", tr.nlp, opts)
             problem._nlp_cache = (tr, self._key(), solver, time.perf_counter() - t)
         return problem._nlp_cache

@@ -115,13 +115,15 @@ class Transcription:
             cg = _grid(sch, ph.intervals, sch.control_tau, sch.control_at_end)
             fixed = t_fixed is not None and not isinstance(ph.duration_spec, Free)
             if ph.signals:
-                if not fixed:
+                if not fixed and not all(g.held for g in ph.signals):
                     raise ValueError(f"phase '{ph.name}' has signals {[g.name for g in ph.signals]} but its node "
                                      f"times are not fixed: signals need a fixed start time and fixed durations "
                                      f"of this phase and all before it (use the phase time ph.time in an "
                                      f"expression instead).")
                 rows = sum(g.size for g in ph.signals)
-                self._signal_layout.append((ph.index, n_p, rows, t_fixed + ph.duration_spec * cg))
+                # held constants only (free node times): their values do not depend on the times
+                times = t_fixed + ph.duration_spec * cg if fixed else np.zeros(len(cg))
+                self._signal_layout.append((ph.index, n_p, rows, times))
                 n_p += rows * len(cg)
             t_fixed = t_fixed + ph.duration_spec if fixed else None
         self.constants_mx = self.X.sym("p", n_p)

@@ -120,6 +120,9 @@ class SprintSettings:
     # Jacobian and Hessian assembled node by node (ocp.hessian; same values to 1e-13, 2-6x cheaper
     # per evaluation in MX, SX builds 0.2 s instead of 5.5) for every solve
     assembled_derivatives: bool = True
+    # their node functions compiled to C (ocp.compiled: gcc, cached on disk; the first solve of a
+    # model compiles, ~10 s)
+    compiled_derivatives: bool = True
 
     def __post_init__(self):
         if not (np.isfinite(self.cadence_rpm) and self.cadence_rpm > 0):
@@ -158,41 +161,44 @@ class IsokineticSprint:
         # MX form of the same NLP ran into 2000 iterations where SX converged in ~100); the on/off
         # problems, whose free phase durations couple every node, as MX (cheap to build)
         fast = s.assembled_derivatives
+        comp = fast and s.compiled_derivatives
         cold = {"mu_strategy": "monotone", "options": {"mu_init": 1e-3}} if s.cold_mu_strategy == "monotone" else {}
-        self.solver = IpoptSolver(tol=s.tol, max_iter=s.max_iter, symbolic="SX", assembled=fast, **cold)
+        self.solver = IpoptSolver(tol=s.tol, max_iter=s.max_iter, symbolic="SX", assembled=fast, compiled=comp, **cold)
         # solves that start at an optimum: a small monotone barrier and no push away from the
         # bounds keep IPOPT there (the adaptive update jumped to mu ~ 0.5 and lost it)
         seeded = dict(tol=s.tol, max_iter=s.max_iter, mu_strategy="monotone",
                       options={"mu_init": 1e-5, "bound_push": 1e-9, "bound_frac": 1e-9})
         self._seeded_options = seeded
-        self.seeded_solver = IpoptSolver(symbolic="MX", assembled=fast, **seeded)
+        self.seeded_solver = IpoptSolver(symbolic="MX", assembled=fast, compiled=comp, **seeded)
         # continuation steps that also start from the neighbour's multipliers (same NLP layout):
         # 107.5 -> 106.25 rpm took 43 iterations instead of 305
         warm = {"warm_start_bound_push": 1e-9, "warm_start_bound_frac": 1e-9, "warm_start_mult_bound_push": 1e-9,
                 "warm_start_slack_bound_push": 1e-9, "warm_start_slack_bound_frac": 1e-9}
-        self.warm_solver = IpoptSolver(symbolic="MX", warm_start=True, assembled=fast,
+        self.warm_solver = IpoptSolver(symbolic="MX", warm_start=True, assembled=fast, compiled=comp,
                                        **dict(seeded, options={**seeded["options"], **warm}))
-        self.seeded_free_solver = IpoptSolver(symbolic="SX", assembled=fast, **seeded)
-        self.remesh_solver = IpoptSolver(symbolic="MX", assembled=fast, **seeded)
-        self.bound_solver = IpoptSolver(symbolic="MX", assembled=fast,
+        self.seeded_free_solver = IpoptSolver(symbolic="SX", assembled=fast, compiled=comp, **seeded)
+        self.remesh_solver = IpoptSolver(symbolic="MX", assembled=fast, compiled=comp, **seeded)
+        self.bound_solver = IpoptSolver(symbolic="MX", assembled=fast, compiled=comp,
                                         **dict(seeded, options={**seeded["options"], "mu_init": s.bound_mu_init}))
-        self.warm_free_solver = IpoptSolver(symbolic="SX", warm_start=True, assembled=fast,
+        self.warm_free_solver = IpoptSolver(symbolic="SX", warm_start=True, assembled=fast, compiled=comp,
                                             **dict(seeded, options={**seeded["options"], **warm}))
         # STIM acting on q directly (q jumps to q0 at a switch-off): both force-velocity tails linear
         self.linear_tails = s.linear_tails
         self._functions = self._build_functions()
 
     # ------------------------------------------------------------------ model as CasADi Functions
-    def _leg_terms(self, t, phi, w, lce_rel, smooth, reserve=0.0):
+    def _leg_terms(self, t, phi, w, lce_rel, smooth, reserve=0.0, omega=None):
         """Crank kinematics, muscle forces and the foot's acceleration at (t, foot angle, foot
-        velocity, l_CE/l_opt); ``smooth`` selects the collocation or the exact SEE/PEE forms."""
+        velocity, l_CE/l_opt); ``smooth`` selects the collocation or the exact SEE/PEE forms.
+        ``omega``: crank speed [rad/s] (a symbol in the NLP's node functions; default this cadence's)."""
         mdl = self.model
         leg, mus = mdl.leg, mdl.muscles
-        th = self.omega * t
+        omega = self.omega if omega is None else omega
+        th = omega * t
         r = leg.bike.crank_length_m
         p = r * ca.vertcat(ca.sin(th), ca.cos(th))
-        pd = r * self.omega * ca.vertcat(ca.cos(th), -ca.sin(th))
-        pdd = -self.omega ** 2 * p
+        pd = r * omega * ca.vertcat(ca.cos(th), -ca.sin(th))
+        pdd = -omega ** 2 * p
         q, qd = ca.vertcat(p, phi), ca.vertcat(pd, w)
         lmt = mdl.mtc_lengths(q)
         lopt, fmax = ca.DM(mus.optimal_fiber_length), ca.DM(mus.max_isometric_force)
@@ -218,25 +224,36 @@ class IsokineticSprint:
         v = ca.SX.sym("v_ce", n)  # [l_opt/s]
         g = ca.SX.sym("gamma_rel", n)  # gamma / c
         tau_r = ca.SX.sym("reserve")  # [N m] on the foot angle: a continuation aid, zero in every result
-        alpha_reserve = self._leg_terms(t, phi, w, lce, smooth=True, reserve=tau_r)["alpha"]
+        # the NLP's terms take the crank speed as an input (a problem constant): every cadence then
+        # has the same node functions, compiled once (ocp.compiled)
+        om = ca.SX.sym("crank_speed")  # [rad/s]
+        alpha_reserve = self._leg_terms(t, phi, w, lce, smooth=True, reserve=tau_r, omega=om)["alpha"]
+        k_nlp = self._leg_terms(t, phi, w, lce, smooth=True, omega=om)
         k = self._leg_terms(t, phi, w, lce, smooth=True)
         th, q, qd = k["th"], k["q"], k["qd"]
         qa = hatze.active_state(hatze.c * g, lce)
         line = self.linear_tails
-        resid = (mus.ce_force(qa, lce, v, smooth=True, linear_tails=line) + mus.pee_force(lce * lopt, smooth=True)
-                 - k["see"])
+        ce_pe = mus.ce_force(qa, lce, v, smooth=True, linear_tails=line) + mus.pee_force(lce * lopt, smooth=True)
+        resid = ce_pe - k["see"]
         lmt_dot = ca.mtimes(k["Jl"], qd)
         passive_power = ca.dot(leg.passive_moments(q, qd), leg.joint_velocities(q, qd))
         E = leg.energy(q, qd)[0]
         Edot = leg.energy_rate(q, qd, ca.vertcat(k["pdd"], k["alpha"]))
-        reach = leg.hip_ankle_distance(q) / (leg.segments.upper_leg.length_m + leg.segments.lower_leg.length_m)
+        L = leg.segments.upper_leg.length_m + leg.segments.lower_leg.length_m
+        reach = leg.hip_ankle_distance(q) / L
         t_hat = ca.vertcat(ca.cos(th), -ca.sin(th))
         r_hat = ca.vertcat(ca.sin(th), ca.cos(th))
         inputs = [t, phi, w, lce, v, g]
         names = ["t", "foot_angle", "foot_velocity", "lce_rel", "v_ce", "gamma_rel"]
         F = {
-            "foot_acceleration": ca.Function("foot_acceleration", inputs + [tau_r], [alpha_reserve], names + ["reserve"],
-                                             ["alpha"]),
+            # the NLP's: the crank speed [rad/s] is their last input
+            "nlp_foot_acceleration": ca.Function("foot_acceleration", inputs + [tau_r, om], [alpha_reserve],
+                                                 names + ["reserve", "crank_speed"], ["alpha"]),
+            "nlp_equilibrium": ca.Function("equilibrium", inputs + [om], [ce_pe - k_nlp["see"]],
+                                           names + ["crank_speed"], ["residual"]),
+            "nlp_crank_power": ca.Function("crank_power", inputs + [om], [k_nlp["crank_power"]],
+                                           names + ["crank_speed"], ["P"]),
+            "nlp_reach": ca.Function("reach", [t, phi, om], [leg.hip_ankle_distance(k_nlp["q"]) / L]),
             "equilibrium": ca.Function("equilibrium", inputs, [resid], names, ["residual"]),
             "crank_power": ca.Function("crank_power", inputs, [k["crank_power"]], names, ["P"]),
             "reach": ca.Function("reach", [t, phi], [reach]),
@@ -259,6 +276,9 @@ class IsokineticSprint:
         v_exact = mus.ce_velocity(q_x, lce_m / lopt, f_ce, linear_tails=line) * lopt
         dg = hatze.m * (stim - g_x) if self.settings.activation_dynamics else 0 * g_x
         xdot = ca.vertcat(x[1], kx["alpha"], v_exact, dg)
+        F["foot_acceleration"] = ca.Function("foot_acceleration", inputs + [tau_r],
+                                             [F["nlp_foot_acceleration"](*inputs, tau_r, self.omega)],
+                                             names + ["reserve"], ["alpha"])
         F["forward"] = ca.Function("forward", [t, x, stim], [xdot, kx["crank_power"]])
         F["forward_jac"] = ca.Function("forward_jac", [t, x, stim], [ca.jacobian(xdot, x)])
         return F
@@ -280,13 +300,18 @@ class IsokineticSprint:
             ph.dynamics([(g, self.model.muscles.activation_dynamics.m * (stim - g))])
         else:
             g = stim
+        ocp = ph.problem
+        if not hasattr(ocp, "sprint_crank_speed"):  # [rad/s], one constant of the problem
+            ocp.sprint_crank_speed = ocp.constant("crank_speed", self.omega)
+        om = ocp.sprint_crank_speed
         args = (ph.time, phi, w, lce, v, g)
-        ph.dynamics([(phi, w), (w, F["foot_acceleration"](*args, 0.0 if reserve is None else reserve)), (lce, v)])
-        ph.path_constraint(F["equilibrium"](*args))
+        ph.dynamics([(phi, w), (w, F["nlp_foot_acceleration"](*args, 0.0 if reserve is None else reserve, om)),
+                     (lce, v)])
+        ph.path_constraint(F["nlp_equilibrium"](*args, om))
         # knee never straighter than ~20 deg: near full extension the inverse kinematics' derivatives
         # blow up (d acos/dx at x -> 1) and IPOPT's steps with them
-        ph.path_constraint(F["reach"](ph.time, phi), lower=0.3, upper=s.max_reach)
-        return F["crank_power"](*args)
+        ph.path_constraint(F["nlp_reach"](ph.time, phi, om), lower=0.3, upper=s.max_reach)
+        return F["nlp_crank_power"](*args, om)
 
     def build_free(self, guess=None, intervals=None, reserve_weight=None):
         """Free STIM.  ``reserve_weight`` [1/(N m)^2]: add a penalised reserve moment on the foot angle
@@ -338,7 +363,9 @@ class IsokineticSprint:
         for k, (pat, d, cnt) in enumerate(zip(patterns, d_guess, counts)):
             duration = Free(float(d), float(d), float(d)) if k in frozen else Free(0.0, P, float(d))
             ph = ocp.add_phase(duration, int(cnt), self.settings.scheme, name=f"p{k}")
-            total = total + ph.integral(self._declare(ph, ca.DM(pat), guess))
+            # the pattern a value of the phase, not part of its expressions: all phases (and all
+            # cadences) share one node function
+            total = total + ph.integral(self._declare(ph, ph.constant("stim", pat), guess))
             phases.append(ph)
         ocp.constraint((sum(ph.duration for ph in phases) - P) / P)
         ocp.periodic()

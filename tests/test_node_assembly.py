@@ -139,3 +139,98 @@ def test_sprint_problems_assemble_exactly():
     on_off = prob.build_on_off(events, guess=guess, intervals=16)
     on_off.lift_phase_times = False
     _compare(on_off, spread=1e-3)
+
+
+def _fresh_compile_cache(monkeypatch, tmp_path):
+    from ocp import compiled, hessian
+    monkeypatch.setenv("CYCLINGOCP_COMPILE_CACHE", str(tmp_path))
+    monkeypatch.setenv("CYCLINGOCP_COMPILE", "1")
+    monkeypatch.setattr(compiled, "_loaded", {})
+    monkeypatch.setattr(hessian, "_derivatives", {})
+    monkeypatch.setattr(compiled, "stats", dict.fromkeys(compiled.stats, 0))
+    return compiled
+
+
+def _held_phases():
+    """Two phases of one model whose only difference is the value of a phase constant."""
+    ocp = OptimalControlProblem("held", start_time=Free(-0.2, 0.2, 0.0))
+    for i, (gain, dur) in enumerate([(1.0, 0.7), (-0.5, 1.2)]):
+        ph = ocp.add_phase(Free(0.2, 2.0, dur), 4, "radau3", name=f"p{i}")
+        x = ph.state("x", -5, 5, guess=0.3)
+        v = ph.state("v", -5, 5, guess=0.1)
+        z = ph.algebraic("z", -10, 10, guess=0.2)
+        g = ph.constant("gain", gain)
+        ph.dynamics([(x, v), (v, g * ca.sin(x) - z * v * ca.cos(ph.time))])
+        ph.path_constraint(z - x * v - g)
+        if i == 0:
+            obj = ph.integral(v ** 2 + g * x * z)
+        else:
+            obj = obj + ph.integral(v ** 2 + g * x * z)
+    ocp.constraint(ocp.phases[0].duration + ocp.phases[1].duration - 1.9)
+    ocp.minimize(obj)
+    return ocp
+
+
+def test_compiled_node_functions_give_the_same_derivatives_and_compile_once(monkeypatch, tmp_path):
+    compiled = _fresh_compile_cache(monkeypatch, tmp_path)
+    tr = Transcription(_held_phases(), "MX")
+    plain, comp = NodeAssembly(tr, compiled=False), NodeAssembly(tr, compiled=True)
+    # the two phases differ only in a held value: one node Hessian and one Jacobian for both
+    assert comp.phases[0]["hessian"] is comp.phases[1]["hessian"]
+    assert compiled.stats["compiled"] == 2 and compiled.stats["failed"] == 0
+    assert comp.phases[0]["hessian"].class_name() == "External"
+    rng = np.random.default_rng(1)
+    x = tr.initial_guess(None) + 0.1 * rng.standard_normal(tr.w.numel())
+    p, lam = tr.constant_values(), rng.standard_normal(tr.lbg.size)
+    h0, h1 = ca.DM(plain.hessian()(x, p, 1.3, lam)), ca.DM(comp.hessian()(x, p, 1.3, lam))
+    assert h0.sparsity() == h1.sparsity() and float(ca.norm_inf(h0 - h1)) <= 1e-12 * float(ca.norm_inf(h0))
+    j0, j1 = ca.DM(plain.jacobian()(x, p)[1]), ca.DM(comp.jacobian()(x, p)[1])
+    assert float(ca.norm_inf(j0 - j1)) <= 1e-12 * float(ca.norm_inf(j0))
+    # the same code in another transcription (another process: from the disk) is not compiled again
+    monkeypatch.setattr(compiled, "_loaded", {})
+    from ocp import hessian
+    monkeypatch.setattr(hessian, "_derivatives", {})
+    NodeAssembly(Transcription(_held_phases(), "MX"), compiled=True)
+    assert compiled.stats["compiled"] == 2 and compiled.stats["loaded_from_disk"] == 2
+
+
+def test_a_failing_compiler_falls_back_to_casadi_with_a_warning(monkeypatch, tmp_path):
+    compiled = _fresh_compile_cache(monkeypatch, tmp_path)
+    monkeypatch.setattr(compiled, "COMPILER", "false")  # exits 1 without a word
+    with pytest.warns(UserWarning, match="compiling CasADi function 'node_hessian' with false failed"):
+        na = NodeAssembly(Transcription(_held_phases(), "MX"), compiled=True)
+    assert na.phases[0]["hessian"].class_name() != "External"
+    sol = IpoptSolver(compiled=True).solve(_held_phases())
+    ref = IpoptSolver(compiled=False).solve(_held_phases())
+    assert sol.success and sol.objective == pytest.approx(ref.objective, rel=1e-9)
+
+
+def test_phase_constants_are_values_of_their_phase(monkeypatch, tmp_path):
+    _fresh_compile_cache(monkeypatch, tmp_path)
+    ocp = _held_phases()
+    sol = IpoptSolver(compiled=True).solve(ocp)
+    assert sol.success
+    # the value at every node of its own phase; changed without a rebuild, it changes the optimum
+    tr = ocp._transcription
+    p = tr.constant_values()
+    assert sorted(set(np.round(p, 12))) == [-0.5, 1.0] and p.size == sum(len(lay.control_grid) for lay in tr.layouts)
+    ocp.phases[1].set_signal("gain", 0.25)
+    assert sorted(set(np.round(tr.constant_values(), 12))) == [0.25, 1.0]
+    other = IpoptSolver(compiled=True).solve(ocp)
+    assert other.success and abs(other.objective - sol.objective) > 1e-6
+    with pytest.raises(ValueError, match="constant 'gain' needs 1 value"):
+        ocp.phases[0].set_signal("gain", [1.0, 2.0])
+
+
+def test_sprint_phases_and_cadences_share_one_node_function():
+    from problems.sprint import IsokineticSprint, SprintSettings, sort_events
+
+    hessians = set()
+    for rpm in (110.0, 130.0):
+        prob = IsokineticSprint(SprintSettings(cadence_rpm=rpm, intervals=16))
+        P = prob.period
+        events = sort_events([(P * ((i / 8 + 0.1 * j) % 1.0), i, 1 - 2 * j) for i in range(8) for j in (0, 1)], P)
+        na = NodeAssembly(Transcription(prob.build_on_off(events, guess=prob.reference_guess(), intervals=16), "MX"),
+                          compiled=False)
+        hessians |= {id(ph["hessian"]) for ph in na.phases}
+    assert len(hessians) == 1

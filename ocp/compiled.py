@@ -1,0 +1,85 @@
+"""CasADi Functions compiled to C and loaded back, cached on disk by their generated code.
+
+The node functions of a collocation NLP (:mod:`ocp.hessian`) are small and evaluated on every
+node at every iteration; CasADi's virtual machine runs them ~10x slower than the same code
+compiled (sprint on/off node Hessian, 30,869 instructions: 27 ms against 2.4 ms on 180 nodes,
+gcc -O1 in 4 s).  A Function whose C code is the same (the same model in another phase, another
+solve, another process) is compiled once: the cache key is a hash of the code.
+
+``CYCLINGOCP_COMPILE_CACHE`` names the cache folder (default ``~/.cache/cyclingocp/compiled``);
+``CYCLINGOCP_COMPILE=0`` switches compilation off (the Functions are then evaluated as they are).
+"""
+from __future__ import annotations
+
+import fcntl
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+import warnings
+from pathlib import Path
+
+import casadi as ca
+
+COMPILER = os.environ.get("CC", "gcc")
+# -O1: 4 s for the sprint node Hessian and Jacobian, as fast to evaluate as -O2 (12 s)
+FLAGS = ("-O1", "-fPIC", "-shared")
+_loaded: dict[str, ca.Function] = {}
+stats = {"compiled": 0, "loaded_from_disk": 0, "reused": 0, "failed": 0}
+
+
+def cache_folder() -> Path:
+    return Path(os.environ.get("CYCLINGOCP_COMPILE_CACHE", Path.home() / ".cache" / "cyclingocp" / "compiled"))
+
+
+def enabled() -> bool:
+    return os.environ.get("CYCLINGOCP_COMPILE", "1") != "0" and shutil.which(COMPILER) is not None
+
+
+def compiled_source(f: ca.Function) -> str:
+    """The C code CasADi generates for ``f``."""
+    with tempfile.TemporaryDirectory() as tmp:
+        cg = ca.CodeGenerator("f.c", {"with_header": False})
+        cg.add(f)
+        cg.generate(tmp + os.sep)
+        return Path(tmp, "f.c").read_text()
+
+
+def compiled(f: ca.Function) -> ca.Function:
+    """``f`` as compiled C (same inputs, outputs and values), or ``f`` itself where compilation is
+    off or fails (with a warning naming the compiler's message)."""
+    if not enabled():
+        return f
+    src = compiled_source(f)
+    key = hashlib.sha256((" ".join((COMPILER,) + FLAGS) + "\n" + ca.__version__ + "\n" + src).encode()).hexdigest()[:24]
+    if key in _loaded:
+        stats["reused"] += 1
+        return _loaded[key]
+    folder = cache_folder()
+    lib = folder / f"{f.name()}_{key}.so"
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        # one process compiles a key, the others wait for it (sweep workers building the same model)
+        with open(folder / f"{key}.lock", "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            if lib.exists():
+                stats["loaded_from_disk"] += 1
+            else:
+                with tempfile.TemporaryDirectory(dir=folder) as tmp:
+                    c_file, so_file = Path(tmp, "f.c"), Path(tmp, "f.so")
+                    c_file.write_text(src)
+                    run = subprocess.run([COMPILER, *FLAGS, str(c_file), "-o", str(so_file), "-lm"],
+                                         capture_output=True, text=True)
+                    if run.returncode != 0:
+                        raise RuntimeError(f"exit status {run.returncode}: {run.stderr.strip()[-2000:]}")
+                    os.replace(so_file, lib)  # atomic: a reader never sees half a library
+                stats["compiled"] += 1
+        out = ca.external(f.name(), str(lib))
+    except Exception as err:  # noqa: BLE001 - any failure falls back to the interpreted Function
+        stats["failed"] += 1
+        warnings.warn(f"compiling CasADi function '{f.name()}' with {COMPILER} failed ({err}); it is evaluated "
+                      f"uncompiled (slower, same values). Set CYCLINGOCP_COMPILE=0 to skip compiling.")
+        return f
+    _loaded[key] = out
+    return out
