@@ -9,7 +9,9 @@ solves its free-STIM bound and re-simulates its on/off optimum.  (Not included: 
 ``make sprint-sweep``.)  Each point's time is split into its parts from its own records.
 
 Baseline in the same run (``--baseline``, on by default): the same per-point work from a cold start
-at every cadence of the standard model (no continuation), on the same 2 workers.
+at every cadence of the standard model (no continuation), on the same 2 workers.  The sweep starts
+with an empty cache of compiled node functions (ocp.compiled), so it pays for compiling them; the
+baseline, after it, finds them compiled.
 
 Writes results/benchmarks/sprint_sweep.json and .png.  Run: .venv/bin/python benchmarks/sprint_sweep.py
 (about 1 h on 2 cores: 42 min of sweep and 20 min of baseline, 2026-12-17).
@@ -18,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import shutil
 import sys
@@ -148,6 +151,9 @@ def main(argv=None):
     p.add_argument("--keep", default=None, help="keep the sweep's points in this folder (default: a temporary one)")
     p.add_argument("--out", default="results/benchmarks/sprint_sweep.json")
     p.add_argument("--plot-only", action="store_true", help="redraw the figure from --out")
+    p.add_argument("--warm-compile-cache", action="store_true",
+                   help="reuse the compiled node functions of earlier runs (default: an empty cache, so the "
+                        "sweep pays for compiling them, as a first run on a new machine does)")
     args = p.parse_args(argv)
     if args.plot_only:
         plot(json.loads(Path(args.out).read_text()), Path(args.out).with_suffix(".png"))
@@ -161,10 +167,13 @@ def main(argv=None):
     work = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="sprint_sweep_"))
     if (work / "sweep" / "points").exists() and any((work / "sweep" / "points").iterdir()):
         raise SystemExit(f"{work / 'sweep' / 'points'} is not empty: a benchmark from scratch needs an empty folder.")
+    if not args.warm_compile_cache:  # worker processes inherit it
+        os.environ["CYCLINGOCP_COMPILE_CACHE"] = str(work / "compiled")
     try:
         wall, rows = sweep(cadences, models, args.workers, work / "sweep", log)
         result = {"machine": {"python": platform.python_version(), "platform": platform.platform()},
                   "date": time.strftime("%Y-%m-%d"), "workers": args.workers, "target_s": TARGET_S,
+                  "compile_cache": "reused" if args.warm_compile_cache else "empty at the start of the sweep",
                   "sweep": {"cadences_rpm": cadences, "models": models, "points": len(rows),
                             "solved": sum(r["success"] for r in rows), "wall_s": wall,
                             "by_model": totals(rows), "points_detail": rows}}

@@ -86,8 +86,11 @@ class NodeAssembly:
     """What the assembly needs of a transcription, computed once: per phase the node inputs as
     linear maps of the NLP variables, the multipliers' rows, and symbolic node derivatives."""
 
-    def __init__(self, tr, compiled=False):
+    def __init__(self, tr, compiled=False, values=None):
+        """``values``: a transcription of the same NLP (same variables and rows) whose f and g the
+        gradient and Jacobian functions return, e.g. one with compiled node functions."""
         self.tr = tr
+        self.values = values or tr
         self.applies = False
         self.compiled = bool(compiled)  # node functions as compiled C (ocp.compiled)
         ocp = tr.ocp
@@ -124,6 +127,9 @@ class NodeAssembly:
         self.bmap = bmap
         self.boundary_lagrangian = ca.Function("boundary_lagrangian", [bvars, sig, lam_b], [Hb, gradb])
         self.boundary_jacobian = ca.Function("boundary_jacobian", [bvars], [ca.jacobian(gb, bvars)])
+        # d f / d b: where the assembly applies, its integral entries do not vary with the NLP
+        # variables, so it is exact at the placeholders' values with the integrals set to zero
+        self.boundary_gradient = ca.Function("boundary_gradient", [bvars], [ca.gradient(res[0] / ocp.objective[1], bvars)])
         self.first = first
         self.n_bvars = bvars.numel()
         self.phases = []
@@ -161,7 +167,8 @@ class NodeAssembly:
         # differentiate only in what varies (a fixed phase time is a constant: in a fixed-time
         # sprint cycle its terms were 40 % of the node Hessian's instructions)
         active = np.flatnonzero(np.diff(ymap[0].indptr).reshape(n_c, ny).any(axis=0))
-        hessian, jacobian, (hr, hc), (jr, jc) = _node_derivatives(F, active, self.compiled)
+        hessian, jacobian, integrand_gradient, (hr, hc), (jr, jc), (qr, qc) = _node_derivatives(F, active,
+                                                                                                self.compiled)
         # multipliers: node k d + j - 1 <- collocation rows row_j + i + nx k
         dyn_rows = np.zeros((nx, n_c), int)
         for j, row in enumerate(terms["dynamics_rows"]):
@@ -176,7 +183,7 @@ class NodeAssembly:
         xscale = np.asarray(terms["xscale"], float)
         return dict(
             n_c=n_c, N=N, ny=ny, nx=nx, nu=nu, nz=nz, n_cc=n_cc, n_path=n_path, n_q=n_q, ymap=ymap, cmap=cmap,
-            hessian=hessian, jacobian=jacobian,
+            hessian=hessian, jacobian=jacobian, integrand_gradient=integrand_gradient, q_rows=qr, q_cols=qc,
             h_rows=hr, h_cols=hc, j_rows=jr, j_cols=jc,
             dyn_rows=dyn_rows, dyn_coef=-1.0 / (N * xscale) if nx else np.zeros(0),
             path_rows=path_rows, path_coef=1.0 / path_sc if n_path else np.zeros(0),
@@ -233,6 +240,38 @@ class NodeAssembly:
             H = H + ca.MX(sp, ca.mtimes(M, ca.vertcat(*parts)))
         return ca.Function("nlp_hess_l", [xs, ps, lam_f, lam_g], [ca.triu(H)], ["x", "p", "lam_f", "lam_g"],
                            ["triu_hess_gamma_x_x"])
+
+    def gradient(self):
+        """``nlp_grad_f``: (x, p) -> (f, gradient of f): d f / d b times d b / d w, the rows of the
+        integrals summed from each node's integrand gradient (CasADi's reverse sweep through the
+        mapped node functions cost 4x an assembled Jacobian)."""
+        tr, nw = self.tr, self.nw
+        xs, ps = ca.MX.sym("x", nw), ca.MX.sym("p", self.n_p)
+        ve = self.values
+        f = ca.Function("f", [ve.w, ve.constants_mx], [ve.f])(xs, ps)
+        gb = self.boundary_gradient(self._boundary_values(xs, ps))
+        grad = ca.mtimes(_to_dm(self.bmap[0]).T, gb)
+        n_int = len(self.integral_rows)
+        int_index = {r: i for i, r in enumerate(self.integral_rows)}
+        keys, cols, coefs, parts, offset = [], [], [], [], 0
+        for ph in self.phases:
+            n_c, nnz = ph["n_c"], len(ph["q_rows"])
+            if not (ph["n_q"] and nnz):
+                continue
+            parts.append(ca.vec(ph["integrand_gradient"].map(n_c)(*self._node_inputs(ph, xs, ps))))
+            node = np.repeat(np.arange(n_c), nnz)
+            r_loc = np.tile(ph["q_rows"], n_c)
+            k, i, a = _expand(ph["ymap"][0], node * ph["ny"] + np.tile(ph["q_cols"], n_c))
+            q_i = np.array([int_index[ph["integrals"][q]] for q in r_loc[k]], int)
+            keys.append(q_i + n_int * i)
+            cols.append(offset + k)
+            coefs.append(a * np.asarray(ph["quad_weights"])[node[k]])
+            offset += n_c * nnz
+        if parts:
+            sp, M = _scatter(np.concatenate(keys), np.concatenate(cols), np.concatenate(coefs), n_int, nw, offset)
+            Q = ca.MX(sp, ca.mtimes(M, ca.vertcat(*parts)))
+            grad = grad + ca.mtimes(Q.T, ca.vertcat(*[gb[r] for r in self.integral_rows]))
+        return ca.Function("nlp_grad_f", [xs, ps], [f, ca.densify(grad)], ["x", "p"], ["f", "grad_f_x"])
 
     def jacobian(self):
         """``nlp_jac_g``: (x, p) -> (g, Jacobian of g)."""
@@ -300,7 +339,8 @@ class NodeAssembly:
             put = sps.csr_matrix((np.ones(self.n_b), (tr.boundary_rows + np.arange(self.n_b), np.arange(self.n_b))),
                                  shape=(ng, self.n_b))
             J = J + ca.mtimes(_to_dm(put), ca.mtimes(Gb, Jb))
-        g = ca.Function("g", [tr.w, tr.constants_mx], [tr.g])(xs, ps)
+        ve = self.values
+        g = ca.Function("g", [ve.w, ve.constants_mx], [ve.g])(xs, ps)
         return ca.Function("nlp_jac_g", [xs, ps], [g, J], ["x", "p"], ["g", "jac_g_x"])
 
 
@@ -330,12 +370,17 @@ def _node_derivatives(F, active, compile_them):
     ell = ca.dot(ca.vertcat(a_dyn, a_path, a_quad), outs)
     Hn = ca.hessian(ell, ya)[0]
     Jn = ca.jacobian(outs, ya)
+    Jq = ca.jacobian(T_s * quad, ya)
     inputs = [t_s, T_s, x_s, u_s, z_s, P_s, c_s, s_s]
     hr, hc = (active[np.asarray(v, int)] for v in Hn.sparsity().get_triplet())
     jr, jc = Jn.sparsity().get_triplet()
+    qr, qc = Jq.sparsity().get_triplet()
     hessian = ca.Function("node_hessian", inputs + [a_dyn, a_path, a_quad], [Hn.nz[:]])
     jacobian = ca.Function("node_jacobian", inputs, [Jn.nz[:]])
+    integrand_gradient = ca.Function("node_integrand_gradient", inputs, [Jq.nz[:]])
     if compile_them:
-        hessian, jacobian = compiled(hessian), compiled(jacobian)
-    out = _derivatives[key] = (hessian, jacobian, (hr, hc), (np.asarray(jr, int), active[np.asarray(jc, int)]))
+        hessian, jacobian, integrand_gradient = (compiled(f) for f in (hessian, jacobian, integrand_gradient))
+    out = _derivatives[key] = (hessian, jacobian, integrand_gradient, (hr, hc),
+                               (np.asarray(jr, int), active[np.asarray(jc, int)]),
+                               (np.asarray(qr, int), active[np.asarray(qc, int)]))
     return out

@@ -7,6 +7,7 @@ import time
 import casadi as ca
 import numpy as np
 
+from .compiled import compiled
 from .hessian import NodeAssembly
 from .solution import Solution
 from .transcription import Transcription
@@ -62,19 +63,36 @@ class IpoptSolver:
                               "sb": "yes", **self.options}}
             # CasADi function names allow letters, digits and single underscores ('117.5rpm' is not one)
             name = re.sub(r"_+", "_", re.sub(r"[^A-Za-z0-9]", "_", f"solver_{problem.name}")).rstrip("_")
+            nlp = tr.nlp
             if self.assembled:
                 cached = getattr(tr, "node_assemblies", None)
                 if cached is None:
                     cached = tr.node_assemblies = {}
                 if self.compiled not in cached:
-                    na = NodeAssembly(tr, compiled=self.compiled)
-                    cached[self.compiled] = (na.hessian(), na.jacobian()) if na.applies else None
+                    # IPOPT's f and g from a copy of the MX transcription with compiled node
+                    # functions; every derivative it needs is the assembly's (the copy has none)
+                    values = (Transcription(problem, "MX", node_function=compiled)
+                              if self.compiled and self.symbolic == "MX" else None)
+                    na = NodeAssembly(tr, compiled=self.compiled, values=values)
+                    if values is not None and (values.w.numel() != tr.w.numel() or values.lbg.size != tr.lbg.size):
+                        raise RuntimeError("the compiled copy of the transcription differs from it in layout.")
+                    cached[self.compiled] = ((na.hessian(), na.jacobian(), na.gradient(), (values or tr).nlp)
+                                             if na.applies else None)
                 assembly = tr.node_assembly = cached[self.compiled]
                 if assembly is not None:
+                    nlp = assembly[3]
+                    if nlp is not tr.nlp:  # no derivatives of the compiled copy: none may be generated
+                        opts.update(no_nlp_grad=True, calc_lam_p=False)
                     opts["jac_g"] = assembly[1]
+                    if self.symbolic == "MX" or nlp is not tr.nlp:
+                        # CasADi's reverse sweep through MX maps costs 4x an assembled Jacobian; an SX
+                        # gradient is cheap, and the sprint's cold free-STIM path (SX) is chaotic
+                        # enough that the assembled one's rounding turned its convergence in 2000
+                        # iterations into a failure
+                        opts["grad_f"] = assembly[2]
                     if self.hessian == "exact":
                         opts["hess_lag"] = assembly[0]
-            solver = ca.nlpsol(name, "ipopt", tr.nlp, opts)
+            solver = ca.nlpsol(name, "ipopt", nlp, opts)
             problem._nlp_cache = (tr, self._key(), solver, time.perf_counter() - t)
         return problem._nlp_cache
 

@@ -35,10 +35,13 @@ class Transcription:
     cheap to build at these sizes and fast to evaluate.  ``'MX'`` keeps the mapped calls, which
     builds faster, notably when free times couple every node (the default)."""
 
-    def __init__(self, ocp: OptimalControlProblem, symbolic="MX"):
+    def __init__(self, ocp: OptimalControlProblem, symbolic="MX", node_function=None):
+        """``node_function``: applied to each phase's node Function before it is mapped over the
+        nodes (e.g. ``ocp.compiled.compiled``; MX only: an SX graph inlines the calls)."""
         if symbolic not in ("SX", "MX"):
             raise ValueError("symbolic must be 'SX' or 'MX'.")
         self.X = ca.SX if symbolic == "SX" else ca.MX
+        self._node_function = node_function if symbolic == "MX" else None
         if not ocp.phases:
             raise ValueError("the problem has no phase: add one with ocp.add_phase().")
         if ocp.objective is None:
@@ -271,7 +274,7 @@ class Transcription:
         # late phase's start time chained over earlier durations; found in ocp.hessian's linear maps,
         # tests/test_node_assembly.py checks against forward derivatives)
         tc = ca.repmat(t_start, 1, n_c) + T * ca.DM(cg).T
-        Fm = F.map(n_c)
+        Fm = (self._node_function(F) if self._node_function else F).map(n_c)
         S = self.X(0, n_c)
         for index, off, rows, _ in self._signal_layout:
             if index == ph.index:

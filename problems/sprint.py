@@ -123,6 +123,9 @@ class SprintSettings:
     # their node functions compiled to C (ocp.compiled: gcc, cached on disk; the first solve of a
     # model compiles, ~10 s)
     compiled_derivatives: bool = True
+    # MUMPS's permuting scaling in warm-started continuation steps (IPOPT's mumps_permuting_scaling:
+    # 0 none, 7 automatic; None: IPOPT's default, 7)
+    mumps_permuting_scaling: int | None = 0
 
     def __post_init__(self):
         if not (np.isfinite(self.cadence_rpm) and self.cadence_rpm > 0):
@@ -174,8 +177,12 @@ class IsokineticSprint:
         # 107.5 -> 106.25 rpm took 43 iterations instead of 305
         warm = {"warm_start_bound_push": 1e-9, "warm_start_bound_frac": 1e-9, "warm_start_mult_bound_push": 1e-9,
                 "warm_start_slack_bound_push": 1e-9, "warm_start_slack_bound_frac": 1e-9}
+        # continuation steps without MUMPS's permuting scaling (MC64): over 46 walk steps from stored
+        # points, 38 converged against 36 with it, in half the time (its failures took 10-17 s, the
+        # default's up to 160 s); SprintSettings.mumps_permuting_scaling
+        steps = {} if s.mumps_permuting_scaling is None else {"mumps_permuting_scaling": s.mumps_permuting_scaling}
         self.warm_solver = IpoptSolver(symbolic="MX", warm_start=True, assembled=fast, compiled=comp,
-                                       **dict(seeded, options={**seeded["options"], **warm}))
+                                       **dict(seeded, options={**seeded["options"], **warm, **steps}))
         self.seeded_free_solver = IpoptSolver(symbolic="SX", assembled=fast, compiled=comp, **seeded)
         self.remesh_solver = IpoptSolver(symbolic="MX", assembled=fast, compiled=comp, **seeded)
         self.bound_solver = IpoptSolver(symbolic="MX", assembled=fast, compiled=comp,
@@ -802,10 +809,10 @@ class IsokineticSprint:
             return prob.solve_smooth_on_off(on_off)
         return self.remesh_on_off(on_off, int(factor) * np.asarray(on_off.phase_layout()[1], int))
 
-    def rebalance_on_off(self, on_off: "SprintSolution", intervals=None):
+    def rebalance_on_off(self, on_off: "SprintSolution", intervals=None, tolerance=0):
         """The on/off optimum on ``intervals`` (default: as many as it has) split over its phases in
         proportion to their durations (one per collapsed phase), or ``on_off`` itself if its split is
-        that already.
+        that already, each phase within ``tolerance`` intervals of it.
         A continued point keeps the mesh split of the point it came from, so that its nodes sit where
         the neighbour's did; over a sweep's walks the split drifts from the phases it meshes: in the
         stored sweep up to 29 of 60 intervals sat in zero-length phases (standard 60 rpm) and single
@@ -813,7 +820,8 @@ class IsokineticSprint:
         durations, counts = on_off.phase_layout()
         total = int(np.sum(counts)) if intervals is None else int(intervals)
         balanced = mesh_split(np.maximum(np.asarray(durations, float), 0.0), total)
-        if np.array_equal(balanced, np.asarray(counts, int)):
+        counts = np.asarray(counts, int)
+        if counts.sum() == total and np.max(np.abs(balanced - counts)) <= tolerance:
             return on_off
         return self.remesh_on_off(on_off, balanced)
 
@@ -911,7 +919,16 @@ class IsokineticSprint:
         durations = np.where(durations < 1e-7 * source.period, 1e-7 * source.period, durations)
         # the neighbour's own phase durations and mesh: its nodes land where these nodes are
         ocp = self.build_on_off(events, layout=(durations * r, [mesh_factor * k for k in counts]), frozen=frozen)
-        return ocp, _CycleGuess(source.solution, ocp.sprint_phase_guess, self.period, time_scale=r), source
+        guess = _CycleGuess(source.solution, ocp.sprint_phase_guess, self.period, time_scale=r)
+        degree = getattr(ocp.phases[0].scheme, "degree", None)
+        if mesh_factor == 1 and isinstance(source, StoredOnOff) and degree:
+            # the same mesh: each phase from its own nodes.  Through the whole cycle a phase
+            # collapsed to zero length has all its nodes at one time, and the interpolation took
+            # any of them (1.35 infeasible at 117.5 rpm without activation dynamics, 1e-6 by phase)
+            nodes = source.phase_nodes(degree)
+            if len(nodes) == len(guess.phases):
+                guess.phases = [_StoredPhaseNodes(w, n, r) for w, n in zip(guess.phases, nodes)]
+        return ocp, guess, source
 
     def _update_order(self, best):
         """Exchange the two switches around a collapsed phase and solve again (kept only if better),
@@ -1382,6 +1399,26 @@ class _PhaseWindow:
         return out[0] if out.shape[0] == 1 else out
 
 
+class _StoredPhaseNodes:
+    """Phase k of a continued problem guessed from phase k of a StoredOnOff on the same mesh: its
+    values at its own nodes (rates divided by r, the stretch of the cycle), or ``window`` (the
+    whole-cycle guess) where the nodes do not match."""
+
+    def __init__(self, window, nodes, r):
+        self._window, self._nodes, self._r = window, nodes, r
+        self.start_time, self.duration, self.names = window.start_time, window.duration, window.names
+
+    def interpolate(self, name, times):
+        rel_src, vals = self._nodes.get(name, (None, None))
+        times = np.asarray(times, float)
+        if vals is not None and vals.shape[1] == times.size:
+            rel = (times - self.start_time) / self.duration
+            if rel_src is None or np.allclose(rel, rel_src, rtol=0.0, atol=1e-6):
+                out = vals / self._r if name in RATE_VARIABLES else vals
+                return out[0] if out.shape[0] == 1 else out
+        return self._window.interpolate(name, times)
+
+
 class StoredOnOff:
     """An on/off optimum as JSON-able data (what a sweep point hands its neighbours, which run in
     other processes): cadence, the solved events in their order, and every variable at its own
@@ -1406,6 +1443,27 @@ class StoredOnOff:
 
     def phase_layout(self):
         return list(self.durations), list(self.intervals)
+
+    def phase_nodes(self, degree):
+        """Per phase, {variable: (relative node positions in the phase or None for a zero-length
+        phase, values (rows x nodes))}, split by the phase's intervals x ``degree`` nodes (+1 for
+        states, which have the phase's end)."""
+        counts = np.asarray(self.intervals, int)
+        starts = [t for t, _, _ in self.events]
+        out = [dict() for _ in counts]
+        for name, tt in self.solution.times.items():
+            tt = np.asarray(tt, float)
+            vals = np.atleast_2d(np.asarray(self.solution.values[name], float))
+            extra = (tt.size - degree * counts.sum()) / len(counts)
+            if extra not in (0, 1):
+                continue  # not a node layout of this scheme: the whole-cycle guess takes it
+            edges = np.concatenate([[0], np.cumsum(degree * counts + int(extra))])
+            for k in range(len(counts)):
+                t_k, v_k = tt[edges[k]:edges[k + 1]], vals[:, edges[k]:edges[k + 1]]
+                d = self.durations[k]
+                rel = (t_k - starts[k]) / d if d > 1e-9 * self.period else None
+                out[k][name] = (rel, v_k)
+        return out
 
     @classmethod
     def of(cls, on_off: "SprintSolution"):

@@ -107,6 +107,9 @@ class SprintStudySettings:
     # optimum on its inherited mesh and is recorded (``mesh_rebalance``)
     balanced_mesh: bool = True
     rebalance_max_iter: int = 400
+    # a split within this many intervals of proportional in every phase is kept as it is (a 10 rpm
+    # walk leaves 1-3 intervals of difference per phase; each rebalance costs 5-50 s)
+    rebalance_tolerance_intervals: int = 1
 
     def __post_init__(self):
         unknown = [m for m in self.models if m not in MODELS]
@@ -118,6 +121,9 @@ class SprintStudySettings:
             raise ValueError(f"no_activation_from must be 'neighbour' or 'standard', got {self.no_activation_from!r}.")
         if not (isinstance(self.bound_max_iter, int) and self.bound_max_iter >= 1):
             raise ValueError(f"bound_max_iter must be a whole number >= 1, got {self.bound_max_iter}.")
+        if not (isinstance(self.rebalance_tolerance_intervals, int) and self.rebalance_tolerance_intervals >= 0):
+            raise ValueError(f"rebalance_tolerance_intervals must be a whole number >= 0, got "
+                             f"{self.rebalance_tolerance_intervals}.")
         for name in ("cadence_step_rpm", "smooth_cadence_step_rpm", "resimulation_tolerance"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}.")
@@ -255,8 +261,10 @@ def _rebalanced(on_off, settings, study):
     t0 = time.perf_counter()
     before = on_off.mesh_report()
     prob = IsokineticSprint(replace(settings, max_iter=study.rebalance_max_iter), on_off.problem.model)
-    new = prob.rebalance_on_off(on_off)
-    record = {"before": dict(before, on_off_power_W=on_off.mean_power_legs), "time_s": None, "guess": REBALANCE_GUESS}
+    tol = study.rebalance_tolerance_intervals
+    new = prob.rebalance_on_off(on_off, tolerance=tol)
+    record = {"before": dict(before, on_off_power_W=on_off.mean_power_legs), "time_s": None, "guess": REBALANCE_GUESS,
+              "tolerance_intervals": tol}
     if new is on_off:
         record.update(status="already balanced", time_s=time.perf_counter() - t0)
         return on_off, record

@@ -12,7 +12,8 @@ def _compare(ocp, symbolic="MX", seed=0, spread=0.1):
     tr = Transcription(ocp, symbolic)
     na = NodeAssembly(tr)
     assert na.applies
-    H, J = na.hessian(), na.jacobian()
+    H, J, G = na.hessian(), na.jacobian(), na.gradient()
+    G_ref = ca.Function("G_ref", [tr.w, tr.constants_mx], [tr.f, ca.gradient(tr.f, tr.w)])
     lf, lg = tr.X.sym("lf"), tr.X.sym("lg", tr.lbg.size)
     L = lf * tr.f + ca.dot(lg, tr.g)
     H_ref = ca.Function("H_ref", [tr.w, tr.constants_mx, lf, lg], [ca.triu(ca.hessian(L, tr.w)[0])])
@@ -34,6 +35,10 @@ def _compare(ocp, symbolic="MX", seed=0, spread=0.1):
         assert float(ca.norm_inf(a - b)) <= 1e-10 * (1 + float(ca.norm_inf(b)))
         assert float(ca.norm_inf(ca.DM(g1) - ca.DM(g2))) <= 1e-12 * (1 + float(ca.norm_inf(ca.DM(g2))))
         _forward_mode_check(tr, H, J, x, p, sigma, lam, rng)
+        f1, g1 = G(x, p)
+        f2, g2 = G_ref(x, p)
+        assert float(f1) == pytest.approx(float(f2), rel=1e-12, abs=1e-14)
+        assert float(ca.norm_inf(ca.DM(g1) - ca.DM(g2))) <= 1e-10 * (1 + float(ca.norm_inf(ca.DM(g2))))
     return tr
 
 
@@ -177,7 +182,7 @@ def test_compiled_node_functions_give_the_same_derivatives_and_compile_once(monk
     plain, comp = NodeAssembly(tr, compiled=False), NodeAssembly(tr, compiled=True)
     # the two phases differ only in a held value: one node Hessian and one Jacobian for both
     assert comp.phases[0]["hessian"] is comp.phases[1]["hessian"]
-    assert compiled.stats["compiled"] == 2 and compiled.stats["failed"] == 0
+    assert compiled.stats["compiled"] == 3 and compiled.stats["failed"] == 0  # Hessian, Jacobian, integrand gradient
     assert comp.phases[0]["hessian"].class_name() == "External"
     rng = np.random.default_rng(1)
     x = tr.initial_guess(None) + 0.1 * rng.standard_normal(tr.w.numel())
@@ -191,7 +196,7 @@ def test_compiled_node_functions_give_the_same_derivatives_and_compile_once(monk
     from ocp import hessian
     monkeypatch.setattr(hessian, "_derivatives", {})
     NodeAssembly(Transcription(_held_phases(), "MX"), compiled=True)
-    assert compiled.stats["compiled"] == 2 and compiled.stats["loaded_from_disk"] == 2
+    assert compiled.stats["compiled"] == 3 and compiled.stats["loaded_from_disk"] == 3
 
 
 def test_a_failing_compiler_falls_back_to_casadi_with_a_warning(monkeypatch, tmp_path):
@@ -234,3 +239,15 @@ def test_sprint_phases_and_cadences_share_one_node_function():
                           compiled=False)
         hessians |= {id(ph["hessian"]) for ph in na.phases}
     assert len(hessians) == 1
+
+
+def test_a_compiled_solve_reaches_the_uncompiled_optimum_through_a_compiled_copy(monkeypatch, tmp_path):
+    _fresh_compile_cache(monkeypatch, tmp_path)
+    a, b = _held_phases(), _held_phases()
+    sa, sb = IpoptSolver(compiled=True).solve(a), IpoptSolver(compiled=False).solve(b)
+    assert sa.success and sb.success
+    assert sa.objective == pytest.approx(sb.objective, rel=1e-9)
+    # IPOPT's f and g came from the copy with compiled node functions, its derivatives from the assembly
+    tr = a._transcription
+    assert tr.node_assembly[3] is not tr.nlp
+    assert b._transcription.node_assembly[3] is b._transcription.nlp

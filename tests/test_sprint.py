@@ -261,6 +261,40 @@ def test_a_balanced_split_is_kept_without_a_solve():
     assert prob.rebalance_on_off(sol) is sol
 
 
+def test_a_split_within_the_tolerance_is_kept_and_one_beyond_is_solved(monkeypatch):
+    from problems.sprint import mesh_split
+
+    d = [0.1, 0.0, 0.3, 0.1, 0.2]
+    balanced = mesh_split(d, 30)
+
+    class Drifted:
+        def __init__(self, counts):
+            self.counts = counts
+
+        def phase_layout(self):
+            return d, list(self.counts)
+
+    one_off = balanced.copy()
+    one_off[2] -= 1
+    one_off[4] += 1
+    two_off = balanced.copy()
+    two_off[2] -= 2
+    two_off[0] += 2
+    prob = IsokineticSprint.__new__(IsokineticSprint)
+    remeshed = []
+    monkeypatch.setattr(prob, "remesh_on_off", lambda sol, counts, **kw: remeshed.append(list(counts)) or "solved",
+                        raising=False)
+    kept = Drifted(one_off)
+    assert prob.rebalance_on_off(kept, tolerance=1) is kept
+    assert prob.rebalance_on_off(Drifted(one_off), tolerance=0) == "solved"
+    assert prob.rebalance_on_off(Drifted(two_off), tolerance=1) == "solved"
+    assert remeshed == [balanced.tolist(), balanced.tolist()]
+    from problems.sprint_study import SprintStudySettings
+
+    with pytest.raises(ValueError, match="rebalance_tolerance_intervals"):
+        SprintStudySettings(rebalance_tolerance_intervals=-1)
+
+
 def test_stored_on_off_reproduces_the_solution(solved):
     """What a sweep point hands its neighbours (JSON samples) is the optimum it stores."""
     import json
@@ -623,3 +657,28 @@ def test_the_homotopy_ends_with_phases_continued_from_the_fastest_rate():
     assert [(st["hatze_m"], st["success"]) for st in steps] == [("180 1/s", True), ("360 1/s", False),
                                                                  ("gamma = c STIM", True)]
     assert all(st["hard_switches"] for st in steps)
+
+
+def test_a_stored_point_guesses_each_phase_from_its_own_nodes():
+    """A continued problem on the stored point's own mesh (same cadence) starts where that point
+    is, phase by phase: the whole-cycle interpolation gave a zero-length phase's nodes arbitrary
+    ones of its duplicated times."""
+    from pathlib import Path
+
+    from ocp import Transcription
+    from problems.sprint import StoredOnOff
+
+    point = Path(__file__).parents[1] / "results" / "van_soest" / "points" / "standard_150rpm.json"
+    stored = StoredOnOff.from_dict(json.loads(point.read_text())["on_off_seed"])
+    nodes = stored.phase_nodes(3)
+    counts = stored.phase_layout()[1]
+    assert len(nodes) == len(counts)
+    for k, c in enumerate(counts):
+        assert nodes[k]["lce_rel"][1].shape == (8, 3 * c + 1)  # a state: the phase's end too
+        assert nodes[k]["v_ce"][1].shape == (8, 3 * c)  # an algebraic
+        rel = nodes[k]["v_ce"][0]
+        assert rel is None or (rel.min() > 0 and rel.max() <= 1 + 1e-9)
+    prob = IsokineticSprint(SprintSettings(cadence_rpm=150.0))
+    ocp, guess, _ = prob.continued_problem(stored)
+    tr = Transcription(ocp, "MX")
+    assert tr.constraint_violation(tr.initial_guess(guess)) < 1e-5
