@@ -348,8 +348,8 @@ _derivatives: dict = {}  # (node function's code, active inputs, compiled) -> _n
 
 
 def _node_derivatives(F, active, compile_them):
-    """(node Hessian, node Jacobian, Hessian (rows, cols), Jacobian (rows, cols)) of node function
-    ``F`` in its inputs y = (t, T, x, u, z, P) at positions ``active``.  Built once per process for
+    """(node Hessian, node Jacobian, node integrand gradient, and their (rows, cols) in y) of node
+    function ``F`` in its inputs y = (t, T, x, u, z, P) at positions ``active``.  Built once per process for
     each distinct F (the phases of one model share it; on/off sprint: 16 symbolic Hessians were
     0.5 s of each build, their code generation for the compiler 2 s)."""
     code = compiled_source(F).replace(F.name(), "rhs")
