@@ -99,6 +99,10 @@ class SprintStudySettings:
     # where the on/off walk of a standard point fails: walk free STIM from the seed to the point's
     # cadence and solve on/off from it (_on_off_by_free_stim)
     free_stim_route: bool = True
+    # IPOPT iterations of that route's on/off solve from the free optimum: where it converged (210,
+    # 230 rpm) it took 103-175; in the sweep from scratch of 2026-12-17 it ran out of 2000 at 220 and
+    # 230 rpm (497 and 112 s) and at 240 rpm held one worker for over 20 min
+    free_route_max_iter: int = 600
     # each point's on/off solved once more with its intervals split over its phases in proportion to
     # their durations (IsokineticSprint.rebalance_on_off), each of its two stages capped at
     # ``rebalance_max_iter``: the split a continued point inherits drifts over the walks (up to 29 of
@@ -121,6 +125,8 @@ class SprintStudySettings:
             raise ValueError(f"no_activation_from must be 'neighbour' or 'standard', got {self.no_activation_from!r}.")
         if not (isinstance(self.bound_max_iter, int) and self.bound_max_iter >= 1):
             raise ValueError(f"bound_max_iter must be a whole number >= 1, got {self.bound_max_iter}.")
+        if not (isinstance(self.free_route_max_iter, int) and self.free_route_max_iter >= 1):
+            raise ValueError(f"free_route_max_iter must be a whole number >= 1, got {self.free_route_max_iter}.")
         if not (isinstance(self.rebalance_tolerance_intervals, int) and self.rebalance_tolerance_intervals >= 0):
             raise ValueError(f"rebalance_tolerance_intervals must be a whole number >= 0, got "
                              f"{self.rebalance_tolerance_intervals}.")
@@ -234,7 +240,7 @@ def _on_off_by_free_stim(settings, seed, study):
                                       study.cadence_step_rpm, log=_log)
     if not free.success:
         return prob, free, steps
-    prob = IsokineticSprint(settings, prob.model)  # full iteration budget for the on/off solve
+    prob = IsokineticSprint(replace(settings, max_iter=study.free_route_max_iter), prob.model)
     on_off = prob.solve_on_off(free)
     _log(f"    on/off {settings.cadence_rpm:g} rpm from its free STIM: {on_off.status}")
     return prob, on_off, steps + [dict(on_off.summary(), cadence_rpm=float(settings.cadence_rpm),

@@ -682,3 +682,36 @@ def test_a_stored_point_guesses_each_phase_from_its_own_nodes():
     ocp, guess, _ = prob.continued_problem(stored)
     tr = Transcription(ocp, "MX")
     assert tr.constraint_violation(tr.initial_guess(guess)) < 1e-5
+
+
+def test_the_free_stim_route_caps_its_on_off_solve(monkeypatch):
+    """After a failed walk the on/off solve from the walked free optimum has its own budget (it
+    converged in 103-175 iterations where it converged; failures ran 2000, up to 20 min)."""
+    from problems import sprint_study
+
+    class Free:
+        success = True
+
+    seen = {}
+
+    def fake_continue_free(settings, stored, step, log=None):
+        return sprint_study.IsokineticSprint(settings), Free(), []
+
+    def fake_solve_on_off(self, free, intervals=None):
+        seen["max_iter"] = self.settings.max_iter
+
+        class OnOff:
+            status = "Solve_Succeeded"
+
+            def summary(self):
+                return {}
+        return OnOff()
+
+    monkeypatch.setattr(sprint_study, "continue_free", fake_continue_free)
+    monkeypatch.setattr(sprint_study.IsokineticSprint, "solve_on_off", fake_solve_on_off)
+    monkeypatch.setattr(sprint_study.StoredOnOff, "from_dict", staticmethod(lambda d: None))
+    study = sprint_study.SprintStudySettings(free_route_max_iter=123)
+    sprint_study._on_off_by_free_stim(SprintSettings(cadence_rpm=220.0), {"on_off_seed": {}}, study)
+    assert seen["max_iter"] == 123
+    with pytest.raises(ValueError, match="free_route_max_iter"):
+        sprint_study.SprintStudySettings(free_route_max_iter=0)
