@@ -131,7 +131,9 @@ def plot(result, path):
         ax.set_title(m.replace("_", " "))
     axes[0][0].legend(fontsize=8)
     s = result["sweep"]
-    fig.suptitle(f"sprint sweep from scratch, {s['points']} points on {result['workers']} workers: {s['wall_s'] / 60:.1f} min "
+    unfinished = f" ({len(s['unfinished'])} point stopped unfinished: at least)" if s.get("unfinished") else ""
+    fig.suptitle(f"sprint sweep from scratch, {s['points']} points on {result['workers']} workers{unfinished}: "
+                 f"{s['wall_s'] / 60:.1f} min "
                  f"(target {TARGET_S / 60:.0f} min)" + (f"; cold start at every standard cadence: "
                                                          f"{result['baseline']['wall_s'] / 60:.1f} min, "
                                                          f"{result['baseline']['solved']}/{result['baseline']['points']} solved"
