@@ -262,10 +262,10 @@ class NodeAssembly:
             node = np.repeat(np.arange(n_c), nnz)
             r_loc = np.tile(ph["q_rows"], n_c)
             k, i, a = _expand(ph["ymap"][0], node * ph["ny"] + np.tile(ph["q_cols"], n_c))
-            q_i = np.array([int_index[ph["integrals"][q]] for q in r_loc[k]], int)
-            keys.append(q_i + n_int * i)
-            cols.append(offset + k)
-            coefs.append(a * np.asarray(ph["quad_weights"])[node[k]])
+            keys_q, cols_q, coefs_q = _integral_entries(ph, r_loc[k], i, k, a, node[k], int_index)
+            keys.append(keys_q)
+            cols.append(offset + cols_q)
+            coefs.append(coefs_q)
             offset += n_c * nnz
         if parts:
             sp, M = _scatter(np.concatenate(keys), np.concatenate(cols), np.concatenate(coefs), n_int, nw, offset)
@@ -318,10 +318,11 @@ class NodeAssembly:
             cols.append(offset + k[sel])
             coefs.append(coef[sel])
             if quad.any():
-                q_i = np.array([int_index[ph["integrals"][q]] for q in r_k[quad] - nx - n_path], int)
-                qkeys.append(q_i + n_int * i[quad])
-                qcols.append(offset + k[quad])
-                qcoefs.append(coef[quad] * np.asarray(ph["quad_weights"])[n_k[quad]])
+                keys_q, cols_q, coefs_q = _integral_entries(ph, r_k[quad] - nx - n_path, i[quad], k[quad], coef[quad],
+                                                            n_k[quad], int_index)
+                qkeys.append(keys_q)
+                qcols.append(offset + cols_q)
+                qcoefs.append(coefs_q)
             offset += n_c * nnz
         h = ca.vertcat(*parts) if parts else ca.MX(0, 1)
         if keys:
@@ -342,6 +343,14 @@ class NodeAssembly:
         ve = self.values
         g = ca.Function("g", [ve.w, ve.constants_mx], [ve.g])(xs, ps)
         return ca.Function("nlp_jac_g", [xs, ps], [g, J], ["x", "p"], ["g", "jac_g_x"])
+
+
+def _integral_entries(ph, q, i, k, a, nodes, int_index):
+    """(keys, columns, coefficients) for ``_scatter`` of the integrals' rows (n_int x nw): integrand
+    ``q`` of node ``nodes`` at NLP variable ``i``, from node value ``k`` with linear-map coefficient
+    ``a``, weighed by the node's quadrature weight (the Jacobian's and the gradient's alike)."""
+    q_i = np.array([int_index[ph["integrals"][j]] for j in q], int)
+    return q_i + len(int_index) * i, k, a * np.asarray(ph["quad_weights"])[nodes]
 
 
 _derivatives: dict = {}  # (node function's code, active inputs, compiled) -> _node_derivatives' result

@@ -195,13 +195,16 @@ class Phase:
         of times [s], returns shape (n,) or (size, n)) is sampled at the control nodes when the
         problem is solved, so :meth:`set_signal` changes it without rebuilding the NLP.  Needs
         fixed node times: this phase and all before it of fixed duration, a fixed start time."""
-        if any(v.name == name for v in self.variables) or any(g.name == name for g in self.signals):
-            raise ValueError(f"phase '{self.name}': a variable or signal named '{name}' already exists.")
+        self._check_new_name(name)
         if not callable(function):
             raise TypeError(f"signal '{name}': function must be callable as function(times).")
         sig = Signal(name, ca.SX.sym(name, size), function)
         self.signals.append(sig)
         return sig.symbol
+
+    def _check_new_name(self, name):
+        if any(v.name == name for v in self.variables) or any(g.name == name for g in self.signals):
+            raise ValueError(f"phase '{self.name}': a variable or signal named '{name}' already exists.")
 
     def constant(self, name, value, *, size=None):
         """A value held over this phase (the same at every node), not optimised: e.g. the
@@ -212,8 +215,7 @@ class Phase:
         n = value.size if size is None else int(size)
         if value.size not in (1, n) or not np.all(np.isfinite(value)):
             raise ValueError(f"phase '{self.name}': constant '{name}' needs {n} finite value(s), got {value}.")
-        if any(v.name == name for v in self.variables) or any(g.name == name for g in self.signals):
-            raise ValueError(f"phase '{self.name}': a variable or signal named '{name}' already exists.")
+        self._check_new_name(name)
         sig = Signal(name, ca.SX.sym(name, n), np.broadcast_to(value, (n,)).copy(), held=True)
         self.signals.append(sig)
         return sig.symbol

@@ -8,6 +8,7 @@ import casadi as ca
 import numpy as np
 
 from .compiled import compiled
+from .compiled import enabled as compilation_enabled
 from .hessian import NodeAssembly
 from .solution import Solution
 from .transcription import Transcription
@@ -72,7 +73,7 @@ class IpoptSolver:
                     # IPOPT's f and g from a copy of the MX transcription with compiled node
                     # functions; every derivative it needs is the assembly's (the copy has none)
                     values = (Transcription(problem, "MX", node_function=compiled)
-                              if self.compiled and self.symbolic == "MX" else None)
+                              if self.compiled and self.symbolic == "MX" and compilation_enabled() else None)
                     na = NodeAssembly(tr, compiled=self.compiled, values=values)
                     if values is not None and (values.w.numel() != tr.w.numel() or values.lbg.size != tr.lbg.size):
                         raise RuntimeError("the compiled copy of the transcription differs from it in layout.")
@@ -84,7 +85,7 @@ class IpoptSolver:
                     if nlp is not tr.nlp:  # no derivatives of the compiled copy: none may be generated
                         opts.update(no_nlp_grad=True, calc_lam_p=False)
                     opts["jac_g"] = assembly[1]
-                    if self.symbolic == "MX" or nlp is not tr.nlp:
+                    if self.symbolic == "MX":
                         # CasADi's reverse sweep through MX maps costs 4x an assembled Jacobian; an SX
                         # gradient is cheap, and the sprint's cold free-STIM path (SX) is chaotic
                         # enough that the assembled one's rounding turned its convergence in 2000

@@ -241,13 +241,11 @@ class IsokineticSprint:
         qa = hatze.active_state(hatze.c * g, lce)
         line = self.linear_tails
         ce_pe = mus.ce_force(qa, lce, v, smooth=True, linear_tails=line) + mus.pee_force(lce * lopt, smooth=True)
-        resid = ce_pe - k["see"]
         lmt_dot = ca.mtimes(k["Jl"], qd)
         passive_power = ca.dot(leg.passive_moments(q, qd), leg.joint_velocities(q, qd))
         E = leg.energy(q, qd)[0]
         Edot = leg.energy_rate(q, qd, ca.vertcat(k["pdd"], k["alpha"]))
         L = leg.segments.upper_leg.length_m + leg.segments.lower_leg.length_m
-        reach = leg.hip_ankle_distance(q) / L
         t_hat = ca.vertcat(ca.cos(th), -ca.sin(th))
         r_hat = ca.vertcat(ca.sin(th), ca.cos(th))
         inputs = [t, phi, w, lce, v, g]
@@ -261,9 +259,6 @@ class IsokineticSprint:
             "nlp_crank_power": ca.Function("crank_power", inputs + [om], [k_nlp["crank_power"]],
                                            names + ["crank_speed"], ["P"]),
             "nlp_reach": ca.Function("reach", [t, phi, om], [leg.hip_ankle_distance(k_nlp["q"]) / L]),
-            "equilibrium": ca.Function("equilibrium", inputs, [resid], names, ["residual"]),
-            "crank_power": ca.Function("crank_power", inputs, [k["crank_power"]], names, ["P"]),
-            "reach": ca.Function("reach", [t, phi], [reach]),
             "outputs": ca.Function("outputs", inputs,
                                    [k["crank_power"], ca.dot(k["f_pedal"], t_hat), ca.dot(k["f_pedal"], r_hat),
                                     k["force"], -k["force"] * lmt_dot, passive_power, Edot, E, k["lmt"], qa,
@@ -283,9 +278,12 @@ class IsokineticSprint:
         v_exact = mus.ce_velocity(q_x, lce_m / lopt, f_ce, linear_tails=line) * lopt
         dg = hatze.m * (stim - g_x) if self.settings.activation_dynamics else 0 * g_x
         xdot = ca.vertcat(x[1], kx["alpha"], v_exact, dg)
+        # at this cadence (guesses, checks)
         F["foot_acceleration"] = ca.Function("foot_acceleration", inputs + [tau_r],
                                              [F["nlp_foot_acceleration"](*inputs, tau_r, self.omega)],
                                              names + ["reserve"], ["alpha"])
+        F["equilibrium"] = ca.Function("equilibrium", inputs, [F["nlp_equilibrium"](*inputs, self.omega)], names,
+                                       ["residual"])
         F["forward"] = ca.Function("forward", [t, x, stim], [xdot, kx["crank_power"]])
         F["forward_jac"] = ca.Function("forward_jac", [t, x, stim], [ca.jacobian(xdot, x)])
         return F
