@@ -26,6 +26,7 @@ COMPILER = os.environ.get("CC", "gcc")
 # -O1: 4 s for the sprint node Hessian and Jacobian, as fast to evaluate as -O2 (12 s)
 FLAGS = ("-O1", "-fPIC", "-shared")
 _loaded: dict[str, ca.Function] = {}
+_of_function: dict[int, tuple] = {}  # id(f) -> (f, compiled f)
 stats = {"compiled": 0, "loaded_from_disk": 0, "reused": 0, "failed": 0}
 
 
@@ -51,6 +52,16 @@ def compiled(f: ca.Function) -> ca.Function:
     off or fails (with a warning naming the compiler's message)."""
     if not enabled():
         return f
+    known = _of_function.get(id(f))
+    if known is not None and known[0] is f:  # the same Function object (phases share theirs): no code generation
+        stats["reused"] += 1
+        return known[1]
+    out = _compiled(f)
+    _of_function[id(f)] = (f, out)  # f kept alive, so its id is not reused
+    return out
+
+
+def _compiled(f: ca.Function) -> ca.Function:
     src = compiled_source(f)
     key = hashlib.sha256((" ".join((COMPILER,) + FLAGS) + "\n" + ca.__version__ + "\n" + src).encode()).hexdigest()[:24]
     if key in _loaded:

@@ -279,12 +279,19 @@ class NodeAssembly:
         xs, ps = ca.MX.sym("x", nw), ca.MX.sym("p", self.n_p)
         # constant rows: the linear constraint blocks and the collocation rows' linear part
         lin_rows, lin_cols, lin_vals = [np.zeros(0, int)], [np.zeros(0, int)], [np.zeros(0)]
-        for row, expr in tr.linear_rows:
-            m = _linear_map(expr, tr.w, tr.constants_mx)
+        if tr.linear_rows:
+            # one linear map of all the blocks (one map per block was 0.6 s of a 2 s sprint build)
+            exprs = [ca.vec(expr) for _, expr in tr.linear_rows]
+            m = _linear_map(ca.vertcat(*exprs), tr.w, tr.constants_mx)
             if m is None:
-                raise ValueError(f"constraint rows from {row}: marked linear but are not.")
+                for row, expr in tr.linear_rows:  # which block is not linear
+                    if _linear_map(expr, tr.w, tr.constants_mx) is None:
+                        raise ValueError(f"constraint rows from {row}: marked linear but are not.")
+            first = np.concatenate([[0], np.cumsum([e.numel() for e in exprs])]).astype(int)
             m = m[0].tocoo()
-            lin_rows.append(m.row + row)
+            block = np.searchsorted(first, m.row, side="right") - 1
+            rows_at = np.array([row for row, _ in tr.linear_rows], int)
+            lin_rows.append(m.row - first[block] + rows_at[block])
             lin_cols.append(m.col)
             lin_vals.append(m.data)
         lin = sps.csr_matrix((np.concatenate(lin_vals), (np.concatenate(lin_rows), np.concatenate(lin_cols))),
@@ -354,6 +361,7 @@ def _integral_entries(ph, q, i, k, a, nodes, int_index):
 
 
 _derivatives: dict = {}  # (node function's code, active inputs, compiled) -> _node_derivatives' result
+_derivatives_of: dict = {}  # (id(F), active inputs, compiled) -> (F, the same result): no code generation
 
 
 def _node_derivatives(F, active, compile_them):
@@ -361,9 +369,14 @@ def _node_derivatives(F, active, compile_them):
     function ``F`` in its inputs y = (t, T, x, u, z, P) at positions ``active``.  Built once per process for
     each distinct F (the phases of one model share it; on/off sprint: 16 symbolic Hessians were
     0.5 s of each build, their code generation for the compiler 2 s)."""
+    same = (id(F), tuple(int(a) for a in active), bool(compile_them))
+    known = _derivatives_of.get(same)
+    if known is not None and known[0] is F:  # the same Function object: phases and builds share theirs
+        return known[1]
     code = compiled_source(F).replace(F.name(), "rhs")
     key = (hashlib.sha256(code.encode()).hexdigest(), tuple(int(a) for a in active), bool(compile_them))
     if key in _derivatives:
+        _derivatives_of[same] = (F, _derivatives[key])
         return _derivatives[key]
     nx, nu, nz = F.size1_in(1), F.size1_in(2), F.size1_in(3)
     n_pp, n_cc, n_ss = F.size1_in(4), F.size1_in(5), F.size1_in(6)
@@ -392,4 +405,5 @@ def _node_derivatives(F, active, compile_them):
     out = _derivatives[key] = (hessian, jacobian, integrand_gradient, (hr, hc),
                                (np.asarray(jr, int), active[np.asarray(jc, int)]),
                                (np.asarray(qr, int), active[np.asarray(qc, int)]))
+    _derivatives_of[same] = (F, out)
     return out

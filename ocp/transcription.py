@@ -6,6 +6,7 @@ assembled in MX and expanded to SX by the solver.
 """
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass
 
 import casadi as ca
@@ -21,6 +22,25 @@ class PhaseLayout:
     control_grid: np.ndarray  # normalised times of control nodes
     interval_of_state: np.ndarray
     interval_of_control: np.ndarray
+
+
+_NODE_IO = (["t", "x", "u", "z", "p", "c", "s"], ["xdot", "path", "quad"])
+# a phase's node Function with common subexpressions removed, by the hash of its serialised form
+# before: the phases of one model, and every build of it, share one Function (on/off sprint: cse
+# of 16 phases x 2 transcriptions was 0.6 s of a 2 s build), so also one compiled library
+_node_functions: dict = {}
+_NODE_FUNCTIONS_KEPT = 64
+
+
+def _node_function_of(raw: ca.Function, syms, outs) -> ca.Function:
+    # problems often reuse one model term (e.g. muscle forces) in dynamics, constraints and objective
+    key = hashlib.sha256(raw.serialize().encode()).hexdigest()
+    F = _node_functions.get(key)
+    if F is None:
+        if len(_node_functions) >= _NODE_FUNCTIONS_KEPT:  # oldest first: a long session meets many models
+            _node_functions.pop(next(iter(_node_functions)))
+        F = _node_functions[key] = ca.Function("rhs", syms, ca.cse(outs), *_NODE_IO)
+    return F
 
 
 def _grid(scheme, N, taus, at_end):
@@ -257,11 +277,10 @@ class Transcription:
         quad = ca.vertcat(*[q[1] for q in ph.integrals]) if ph.integrals else ca.SX(0, 1)
         syms = [ph.time, ph.symbols("state"), ph.symbols("control"), ph.symbols("algebraic"),
                 self._sx_params(), self._sx_constants(), ph.signal_symbols()]
-        # common subexpressions removed once here: problems often reuse one model term (e.g. muscle
-        # forces) in dynamics, constraints and objective
-        outs = ca.cse([ph.state_rates(), path, quad])
-        F = ca.Function(f"rhs_{ph.name}", syms, outs, ["t", "x", "u", "z", "p", "c", "s"], ["xdot", "path", "quad"])
-        self._check_free(F, ph)
+        outs = [ph.state_rates(), path, quad]
+        raw = ca.Function("rhs", syms, outs, *_NODE_IO)
+        self._check_free(raw, ph)
+        F = _node_function_of(raw, syms, outs)
         # state values at the control nodes (where the dynamics are evaluated)
         if isinstance(sch, Collocation):
             d = sch.degree

@@ -146,12 +146,19 @@ def test_sprint_problems_assemble_exactly():
     _compare(on_off, spread=1e-3)
 
 
+def _forget_compiled_functions(monkeypatch):
+    """What a new process knows: none of this one's node functions, derivatives or libraries."""
+    from ocp import compiled, hessian, transcription
+    for module, cache in ((compiled, "_loaded"), (compiled, "_of_function"), (hessian, "_derivatives"),
+                          (hessian, "_derivatives_of"), (transcription, "_node_functions")):
+        monkeypatch.setattr(module, cache, {})
+
+
 def _fresh_compile_cache(monkeypatch, tmp_path):
     from ocp import compiled, hessian
     monkeypatch.setenv("CYCLINGOCP_COMPILE_CACHE", str(tmp_path))
     monkeypatch.setenv("CYCLINGOCP_COMPILE", "1")
-    monkeypatch.setattr(compiled, "_loaded", {})
-    monkeypatch.setattr(hessian, "_derivatives", {})
+    _forget_compiled_functions(monkeypatch)
     monkeypatch.setattr(compiled, "stats", dict.fromkeys(compiled.stats, 0))
     return compiled
 
@@ -192,9 +199,7 @@ def test_compiled_node_functions_give_the_same_derivatives_and_compile_once(monk
     j0, j1 = ca.DM(plain.jacobian()(x, p)[1]), ca.DM(comp.jacobian()(x, p)[1])
     assert float(ca.norm_inf(j0 - j1)) <= 1e-12 * float(ca.norm_inf(j0))
     # the same code in another transcription (another process: from the disk) is not compiled again
-    monkeypatch.setattr(compiled, "_loaded", {})
-    from ocp import hessian
-    monkeypatch.setattr(hessian, "_derivatives", {})
+    _forget_compiled_functions(monkeypatch)
     NodeAssembly(Transcription(_held_phases(), "MX"), compiled=True)
     assert compiled.stats["compiled"] == 3 and compiled.stats["loaded_from_disk"] == 3
 
