@@ -56,6 +56,11 @@ class SprintSettings:
     scheme: str = "radau3"
     tol: float = 1e-6
     max_iter: int = 2000
+    # IPOPT's max_wall_time [s] of every solve (None: none).  A safety net, not a budget: iteration
+    # caps keep results the same on every machine, a wall-time cap does not; it bounds solves whose
+    # iterations turn pathologically slow (a free-STIM-route on/off solve at 240 rpm ran at >1 s an
+    # iteration, 0.04 s being usual, for over 11 min)
+    max_wall_time_s: float | None = None
     passive_joint_moments: bool = False  # van Soest & Casius had none beyond the muscles' PEE
     legs: int = 2  # power reported for two legs (left-right symmetry), as in the paper
     power_scale_W: float = 500.0  # order of the objective, for scaling only
@@ -132,6 +137,8 @@ class SprintSettings:
             raise ValueError(f"cadence must be > 0 rpm, got {self.cadence_rpm}.")
         if self.cold_mu_strategy not in ("adaptive", "monotone"):
             raise ValueError(f"cold_mu_strategy must be 'adaptive' or 'monotone', got {self.cold_mu_strategy!r}.")
+        if self.max_wall_time_s is not None and not self.max_wall_time_s > 0:
+            raise ValueError(f"max_wall_time_s must be > 0 [s] or None, got {self.max_wall_time_s}.")
         if self.intervals < 16:
             raise ValueError(f"intervals must be >= 16 (one per on/off phase), got {self.intervals}.")
         if self.cold_intervals is not None and self.cold_intervals < 16:
@@ -165,12 +172,14 @@ class IsokineticSprint:
         # problems, whose free phase durations couple every node, as MX (cheap to build)
         fast = s.assembled_derivatives
         comp = fast and s.compiled_derivatives
-        cold = {"mu_strategy": "monotone", "options": {"mu_init": 1e-3}} if s.cold_mu_strategy == "monotone" else {}
+        capped = {} if s.max_wall_time_s is None else {"max_wall_time": float(s.max_wall_time_s)}
+        cold = ({"mu_strategy": "monotone", "options": {"mu_init": 1e-3, **capped}} if s.cold_mu_strategy == "monotone"
+                else {"options": capped})
         self.solver = IpoptSolver(tol=s.tol, max_iter=s.max_iter, symbolic="SX", assembled=fast, compiled=comp, **cold)
         # solves that start at an optimum: a small monotone barrier and no push away from the
         # bounds keep IPOPT there (the adaptive update jumped to mu ~ 0.5 and lost it)
         seeded = dict(tol=s.tol, max_iter=s.max_iter, mu_strategy="monotone",
-                      options={"mu_init": 1e-5, "bound_push": 1e-9, "bound_frac": 1e-9})
+                      options={"mu_init": 1e-5, "bound_push": 1e-9, "bound_frac": 1e-9, **capped})
         self._seeded_options = seeded
         self.seeded_solver = IpoptSolver(symbolic="MX", assembled=fast, compiled=comp, **seeded)
         # continuation steps that also start from the neighbour's multipliers (same NLP layout):

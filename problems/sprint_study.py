@@ -114,6 +114,12 @@ class SprintStudySettings:
     # a split within this many intervals of proportional in every phase is kept as it is (a 10 rpm
     # walk leaves 1-3 intervals of difference per phase; each rebalance costs 5-50 s)
     rebalance_tolerance_intervals: int = 1
+    # IPOPT's wall time [s] of any one solve of a point (SprintSettings.max_wall_time_s; None: no
+    # cap).  A safety net: at 40 ms an iteration (on/off, 2 cores) it leaves room for 3000
+    # iterations, more than any budget here; it bounds solves whose iterations turn slow (the
+    # free-STIM route's on/off solve at 240 rpm in the sweep from scratch of 2026-12-17: over 1 s an
+    # iteration, for over 11 min, holding one of the two workers)
+    solve_wall_time_s: float | None = 120.0
 
     def __post_init__(self):
         unknown = [m for m in self.models if m not in MODELS]
@@ -130,6 +136,8 @@ class SprintStudySettings:
         if not (isinstance(self.rebalance_tolerance_intervals, int) and self.rebalance_tolerance_intervals >= 0):
             raise ValueError(f"rebalance_tolerance_intervals must be a whole number >= 0, got "
                              f"{self.rebalance_tolerance_intervals}.")
+        if self.solve_wall_time_s is not None and not self.solve_wall_time_s > 0:
+            raise ValueError(f"solve_wall_time_s must be > 0 [s] or None, got {self.solve_wall_time_s}.")
         for name in ("cadence_step_rpm", "smooth_cadence_step_rpm", "resimulation_tolerance"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}.")
@@ -288,7 +296,7 @@ def solve_point(args, seed=None, study: "SprintStudySettings | None" = None):
     study = study or SprintStudySettings()
     t0 = time.perf_counter()
     settings = SprintSettings(cadence_rpm=args["cadence_rpm"], activation_dynamics=MODELS[args["model"]],
-                              intervals=args["intervals"])
+                              intervals=args["intervals"], max_wall_time_s=study.solve_wall_time_s)
     out = {"model": args["model"], "cadence_rpm": args["cadence_rpm"], "period_s": settings.period,
            "seeded_by": seed.get("key") if seed else None, "formulation": formulation(args)}
     itself = bool(seed and seed.get("key") == point_key(args["model"], args["cadence_rpm"]))

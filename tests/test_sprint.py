@@ -715,3 +715,22 @@ def test_the_free_stim_route_caps_its_on_off_solve(monkeypatch):
     assert seen["max_iter"] == 123
     with pytest.raises(ValueError, match="free_route_max_iter"):
         sprint_study.SprintStudySettings(free_route_max_iter=0)
+
+
+def test_a_solve_past_its_wall_time_is_reported_failed():
+    """SprintSettings.max_wall_time_s bounds every IPOPT solve of the problem (a safety net for
+    iterations turned slow); the solve stops with IPOPT's status and is not an optimum."""
+    from ocp.solution import SolveFailedError
+
+    prob = IsokineticSprint(SprintSettings(cadence_rpm=120.0, intervals=16, max_wall_time_s=1e-3))
+    assert all(s.options.get("max_wall_time") == 1e-3 for s in (prob.solver, prob.warm_solver, prob.bound_solver))
+    free = prob.solve_free(intervals=16)
+    assert free.status == "Maximum_WallTime_Exceeded" and not free.success
+    with pytest.raises(SolveFailedError):
+        free.mean_power
+    assert "max_wall_time" not in IsokineticSprint(SprintSettings(cadence_rpm=120.0)).warm_solver.options
+    with pytest.raises(ValueError, match="max_wall_time_s"):
+        SprintSettings(max_wall_time_s=0.0)
+    from problems.sprint_study import SprintStudySettings
+    with pytest.raises(ValueError, match="solve_wall_time_s"):
+        SprintStudySettings(solve_wall_time_s=-1.0)
