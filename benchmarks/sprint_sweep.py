@@ -39,7 +39,8 @@ COMMITTED = Path("results/van_soest/points")
 def parts_of(point):
     """A point's time [s] split as its ``timing_s`` record does: its on/off optimum (under the
     route it took: cold chain, walk in cadence, or the Hatze-rate homotopy from the other model),
-    mesh rebalance, free-STIM bound, checks (re-simulation, trajectories, switch prices); and the
+    mesh rebalance, free-STIM bound, checks (re-simulation, trajectories, switch prices, and the
+    optimum's rebuild where they ran in another process than the optimum); and the
     share of failed continuation steps (400 iterations each, then the step is halved)."""
     timing = point.get("timing_s") or {}
     seed = point.get("seeded_by")
@@ -47,7 +48,7 @@ def parts_of(point):
     parts = {k: 0.0 for k in ("cold_s", "walk_s", "homotopy_s")}
     parts[route] = float(timing.get("on_off", point.get("time_s") or 0.0))
     parts.update(rebalance_s=float(timing.get("rebalance", 0.0)), bound_s=float(timing.get("bound", 0.0)),
-                 checks_s=float(timing.get("checks", 0.0)))
+                 checks_s=float(timing.get("checks", 0.0)) + float(timing.get("rebuild", 0.0)))
     failed = [st for st in point.get("continuation") or [] if st.get("hatze_m") is None and not st.get("success")]
     parts["failed_steps"] = len(failed)
     parts["failed_steps_s"] = sum(float(st.get("build_and_solve_time_s") or 0.0) for st in failed)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import time
+from collections import OrderedDict
 from dataclasses import asdict, dataclass, replace
 from functools import partial
 from pathlib import Path
@@ -291,12 +292,25 @@ def _rebalanced(on_off, settings, study):
     return new, record
 
 
-def solve_point(args, seed=None, study: "SprintStudySettings | None" = None):
-    """One (model, cadence): a JSON-serialisable dict with powers, on/off angles and trajectories."""
+def _point_settings(args, study):
+    return SprintSettings(cadence_rpm=args["cadence_rpm"], activation_dynamics=MODELS[args["model"]],
+                          intervals=args["intervals"], max_wall_time_s=study.solve_wall_time_s)
+
+
+# the on/off optimum of points this process solved, for their bound and checks if they run here
+# too (finish_point): {key: (on/off power [W], problem, solution)}, the latest few
+_solved_here: "OrderedDict[str, tuple]" = OrderedDict()
+_SOLVED_KEPT = 4
+
+
+def solve_point(args, seed=None, study: "SprintStudySettings | None" = None, checks_apart=False):
+    """One (model, cadence): a JSON-serialisable dict with powers, on/off angles and trajectories.
+    ``checks_apart``: return once the on/off optimum (mesh rebalanced) is known, marked
+    ``"finished": False``; its free-STIM bound and checks are then :func:`finish_point`'s, so that
+    a sweep's neighbours, which need only the optimum, start without waiting for them."""
     study = study or SprintStudySettings()
     t0 = time.perf_counter()
-    settings = SprintSettings(cadence_rpm=args["cadence_rpm"], activation_dynamics=MODELS[args["model"]],
-                              intervals=args["intervals"], max_wall_time_s=study.solve_wall_time_s)
+    settings = _point_settings(args, study)
     out = {"model": args["model"], "cadence_rpm": args["cadence_rpm"], "period_s": settings.period,
            "seeded_by": seed.get("key") if seed else None, "formulation": formulation(args)}
     itself = bool(seed and seed.get("key") == point_key(args["model"], args["cadence_rpm"]))
@@ -348,6 +362,49 @@ def solve_point(args, seed=None, study: "SprintStudySettings | None" = None):
         on_off, out["mesh_rebalance"] = _rebalanced(on_off, settings, study)
         _log(f"    {args['model']} {args['cadence_rpm']:g} rpm, mesh rebalanced: {out['mesh_rebalance']['status']}")
     out["mesh"] = on_off.mesh_report()
+    out.update({"success": True, "status": on_off.status, "on_off_power_W": on_off.mean_power_legs,
+                "on_off_seed": StoredOnOff.of(on_off).to_dict(), "on_off_solve_s": on_off.solve_time,
+                "muscles": list(prob.model.names)})
+    if checks_apart and not is_smooth(on_off):  # (a smooth optimum is not rebuilt from its seed)
+        out.update(finished=False, time_s=time.perf_counter() - t0,
+                   progress=f"on/off {out['on_off_power_W']:.0f} W, {time.perf_counter() - t0:.0f} s (bound and "
+                            f"checks to follow)")
+        _solved_here[point_key(args["model"], args["cadence_rpm"])] = (out["on_off_power_W"], prob, on_off)
+        while len(_solved_here) > _SOLVED_KEPT:
+            _solved_here.popitem(last=False)
+        return out
+    return _bound_and_checks(out, prob, on_off, settings, study, time.perf_counter() - t0)
+
+
+def finish_point(args, point, study: "SprintStudySettings | None" = None):
+    """The free-STIM bound and checks of a point that :func:`solve_point` returned with
+    ``checks_apart``: its on/off optimum is that process's, or else rebuilt from its stored seed
+    (the same NLP started at its optimum and multipliers: 0 iterations where tried, ~1 s)."""
+    study = study or SprintStudySettings()
+    t0 = time.perf_counter()
+    settings = _point_settings(args, study)
+    out = {k: v for k, v in point.items() if k != "finished"}
+    here = _solved_here.pop(point_key(args["model"], args["cadence_rpm"]), None)
+    if here is not None and here[0] == point["on_off_power_W"]:
+        _, prob, on_off = here
+    else:
+        prob = IsokineticSprint(settings)
+        on_off = prob.solve_on_off_continued(StoredOnOff.from_dict(point["on_off_seed"]), update_order=False)
+        out["rebuilt"] = {"status": on_off.status, "iterations": on_off.solution.iterations,
+                          "on_off_power_W": on_off.mean_power_legs if on_off.success else None}
+        if not on_off.success:
+            out.update(success=False, status=f"its on/off optimum, rebuilt from its seed for the bound and checks: "
+                                             f"{on_off.status}", time_s=point.get("time_s"))
+            return out
+    out["timing_s"] = dict(out.get("timing_s") or {}, rebuild=time.perf_counter() - t0)
+    return _bound_and_checks(out, prob, on_off, settings, study, (point.get("time_s") or 0.0) + time.perf_counter() - t0)
+
+
+def _bound_and_checks(out, prob, on_off, settings, study, time_so_far):
+    """``out`` (a solved point) with its free-STIM bound, re-simulation, energy balance,
+    trajectories and switch prices; ``time_so_far`` [s]: of the point until now."""
+    t_start = time.perf_counter()
+    timing = out["timing_s"]
     t_part = time.perf_counter()
     # the bound with its own budget (continuation steps have fewer); if it fails the on/off optimum
     # stands, without a bound
@@ -365,7 +422,6 @@ def solve_point(args, seed=None, study: "SprintStudySettings | None" = None):
     resim = on_off.resimulate()
     balance = on_off.energy_balance()
     out.update({
-        "success": True, "status": on_off.status, "on_off_power_W": on_off.mean_power_legs,
         "resimulated_on_off_power_W": settings.legs * resim, "energy_balance": balance,
         "on_off_deg": on_off.on_off_angles(),
         "trajectory": {"crank_deg": tr.crank_deg.round(3).tolist(), "s": s.tolist(),
@@ -373,17 +429,14 @@ def solve_point(args, seed=None, study: "SprintStudySettings | None" = None):
                        "crank_power_W": tr.crank_power_W.tolist(),
                        "VAS_ce_velocity_lopt_s": tr.VAS_ce_velocity_lopt_s.tolist(),
                        "VAS_active_state": tr.VAS_active_state.tolist(), "VAS_stim": tr.VAS_stim.tolist()},
-        "on_off_seed": StoredOnOff.of(on_off).to_dict(),
         # coincident switches priced to first order: simultaneous, or held together by the order
         "switch_sensitivities": on_off.switch_sensitivities(),
         # collocation nodes on the force-velocity curve's linear tails (None: part of the model)
         "force_velocity_tail_nodes": on_off.force_velocity_tail_nodes(),
-        "on_off_solve_s": on_off.solve_time,
-        "muscles": list(prob.model.names),
     })
     timing["checks"] = time.perf_counter() - t_part
     timing["rebalance"] = (out.get("mesh_rebalance") or {}).get("time_s") or 0.0
-    out["time_s"] = time.perf_counter() - t0
+    out["time_s"] = time_so_far + time.perf_counter() - t_start
     free = (f"free {out['free_power_W']:.0f} W" if out["free_power_W"] is not None
             else f"free STIM: {out['free_bound_status']}")
     out["progress"] = f"on/off {out['on_off_power_W']:.0f} W ({free}), {out['time_s']:.0f} s"
@@ -420,10 +473,14 @@ def run_study(settings: SprintStudySettings, out="results/van_soest", executor=N
         # stored points outside this run seed it too: one new cadence continues from its stored
         # neighbour instead of a cold start
         neighbours = {k: (a, r) for k, (a, r) in stored.items() if k not in own}
-        results = run_sweep(points, partial(solve_point, study=settings), out / "points", executor=executor,
-                            workers=settings.workers, distance=partial(distance, no_activation_from=settings.no_activation_from),
+        # each point's bound and checks as a task of its own: its neighbours need only its optimum
+        # (in the sweep from scratch of 2026-12-17 the chain 120 -> 240 rpm without activation
+        # dynamics waited 20-35 s a point for them)
+        results = run_sweep(points, partial(solve_point, study=settings, checks_apart=True), out / "points",
+                            executor=executor, workers=settings.workers,
+                            distance=partial(distance, no_activation_from=settings.no_activation_from),
                             log=log, retry_failed=retry_failed, current=is_current, seeds=seeds, neighbours=neighbours,
-                            first=first_points(points))
+                            first=first_points(points), finish=partial(finish_point, study=settings))
     else:  # already read by stored_points where of this formulation
         results = {k: stored[k][1] if k in stored else load_point(out / "points", k) for k, _ in points}
     # the tables cover every stored point of this formulation, not only this run's (a one-cadence

@@ -6,7 +6,9 @@
 - re-running skips points whose file says they succeeded, and retries the others;
 - a point that fails (IPOPT status or exception) is written with its status; the rest go on;
 - with a ``distance``, the first point (the anchor) is solved alone and the others follow
-  nearest-first, each seeded with the closest point already solved (``seed`` argument).
+  nearest-first, each seeded with the closest point already solved (``seed`` argument);
+- with a ``finish``, a point can come in two stages: what its neighbours need (it seeds them at
+  once) and, as a task of its own, what they do not (checks, bounds).
 
 Example (dask; not a dependency of this package)::
 
@@ -46,7 +48,7 @@ def write_point(folder, key, data):
 
 
 def run_sweep(points, solve_point, folder, executor=None, workers=2, distance=None, log=print, retry_failed=True,
-              current=None, seeds=None, neighbours=None, first=()):
+              current=None, seeds=None, neighbours=None, first=(), finish=None):
     """Solve every point not yet solved; returns {key: result dict}.
 
     ``points``: list of (key, args) with a unique string key; ``solve_point(args, seed)`` returns a
@@ -60,7 +62,11 @@ def run_sweep(points, solve_point, folder, executor=None, workers=2, distance=No
     {key: (args, result)} solved points outside the sweep (stored by earlier runs), seed
     candidates like the sweep's own solved points; with ``distance`` they remove the anchor.
     ``first``: keys to start before the others once they can (a point that seeds many others and
-    takes long: the sprint sweep's first point of the model without activation dynamics)."""
+    takes long: the sprint sweep's first point of the model without activation dynamics).
+    ``finish(args, result)``: the second stage of a point whose ``solve_point`` result says
+    ``"finished": False``.  That result is written and seeds other points at once; ``finish`` runs
+    as its own task (after every point that can start) and its result replaces it.  A stored
+    unfinished point is finished by a re-run."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     if not points:
@@ -78,6 +84,9 @@ def run_sweep(points, solve_point, folder, executor=None, workers=2, distance=No
             stale[k] = r
         elif r is not None and (r.get("success") or not retry_failed):
             results[k] = r
+    # solved, but the second stage is missing (interrupted): it seeds others and is finished
+    finishing = [k for k in keys if finish is not None and k in results and results[k].get("success")
+                 and results[k].get("finished") is False]
     todo = [k for k in keys if k not in results]
     if results or stale:
         log(f"resuming: {len(results)} of {len(keys)} points already solved, {len(todo)} to go"
@@ -86,8 +95,8 @@ def run_sweep(points, solve_point, folder, executor=None, workers=2, distance=No
     own = executor is None
     pool = executor or ProcessPoolExecutor(max_workers=workers)
     t0 = time.perf_counter()
-    running = {}
-    done_count = len(results)
+    running = {}  # future -> (key, stage): "solve", or "finish" (the second stage)
+    done_count = len(results) - len(finishing)
 
     outside = {k: v for k, v in (neighbours or {}).items() if k not in args_of and v[1].get("success")}
     args_of_seed = {**{k: a for k, (a, _) in outside.items()}, **args_of}
@@ -127,11 +136,11 @@ def run_sweep(points, solve_point, folder, executor=None, workers=2, distance=No
         if distance is None or k in ready or not running:
             return False
         best = seed_distance(k)
-        return any(2.0 * distance(args_of[k], args_of[j]) < best for j in running.values())
+        return any(2.0 * distance(args_of[k], args_of[j]) < best for j, stage in running.values() if stage == "solve")
 
     try:
         pending = list(todo)
-        while pending or running:
+        while pending or running or finishing:
             # keep the pool busy, nearest-to-solved first (better seeds), except points whose better
             # seed is still running; with a distance, the first point (the anchor) runs alone
             while pending:
@@ -143,26 +152,48 @@ def run_sweep(points, solve_point, folder, executor=None, workers=2, distance=No
                 if k is None:
                     break
                 pending.remove(k)
-                running[pool.submit(_guarded, solve_point, args_of[k], nearest_solved(k))] = k
+                running[pool.submit(_guarded, solve_point, args_of[k], nearest_solved(k))] = (k, "solve")
+            # second stages where no point can start (they seed nothing)
+            while finishing and len(running) < max(workers, 1):
+                k = finishing.pop(0)
+                running[pool.submit(_guarded_finish, finish, args_of[k], results[k])] = (k, "finish")
             finished, _ = wait(list(running), return_when=FIRST_COMPLETED)
             for fut in finished:
-                k = running.pop(fut)
+                k, stage = running.pop(fut)
                 r = fut.result()
                 r["key"] = k
+                if stage == "finish":
+                    r.pop("finished", None)
                 if k in stale and not r.get("success"):  # kept: a re-run seeds from it again
                     r["stale_point"] = stale[k]
                 write_point(folder, k, r)
-                done_count += 1
+                half = finish is not None and stage == "solve" and r.get("success") and r.get("finished") is False
+                if half:
+                    finishing.append(k)
+                else:
+                    done_count += 1
                 if r.get("success"):
                     results[k] = r
                 else:
-                    results.setdefault(k, r)
-                log(f"  [{done_count:3d}/{len(keys)}] {k}: {'ok' if r.get('success') else 'FAILED'} "
-                    f"({r.get('status')}) {r.get('progress', '')}  {time.perf_counter() - t0:6.1f} s")
+                    results[k] = r if stage == "finish" else results.get(k, r)
+                if half:
+                    log(f"  [  ->  ] {k}: solved ({r.get('status')}) {r.get('progress', '')}; second stage queued  "
+                        f"{time.perf_counter() - t0:6.1f} s")
+                else:
+                    log(f"  [{done_count:3d}/{len(keys)}] {k}: {'ok' if r.get('success') else 'FAILED'} "
+                        f"({r.get('status')}) {r.get('progress', '')}  {time.perf_counter() - t0:6.1f} s")
     finally:
         if own:
             pool.shutdown()
     return {k: results.get(k) or load_point(folder, k) for k in keys}
+
+
+def _guarded_finish(finish, args, result):
+    try:
+        return finish(args, result)
+    except Exception as exc:  # noqa: BLE001 - as in _guarded: the point fails, the sweep goes on
+        return {**{k: v for k, v in result.items() if k != "finished"}, "success": False,
+                "status": f"error after the solve: {exc!r}"}
 
 
 def _guarded(solve_point, args, seed):

@@ -734,3 +734,31 @@ def test_a_solve_past_its_wall_time_is_reported_failed():
     from problems.sprint_study import SprintStudySettings
     with pytest.raises(ValueError, match="solve_wall_time_s"):
         SprintStudySettings(solve_wall_time_s=-1.0)
+
+
+def test_the_bound_and_checks_apart_give_what_one_stage_gives():
+    """solve_point(checks_apart=True) returns at the optimum (finished=False); finish_point, in a
+    process that has not got that optimum, rebuilds it from its seed (0 iterations) and gives the
+    bound, re-simulation and energy balance of the one-stage point, to rounding."""
+    from pathlib import Path
+
+    from problems import sprint_study
+
+    stored = json.loads((Path(__file__).parent.parent / "results" / "van_soest" / "points"
+                         / "standard_130rpm.json").read_text())
+    study = sprint_study.SprintStudySettings(cadences_rpm=(130.0,), models=("standard",))
+    args = sprint_study.point_args(study, "standard", 130.0)
+    # the point seeded by itself (solved again from its own optimum: cheap, no walk)
+    half = sprint_study.solve_point(args, seed=stored, study=study, checks_apart=True)
+    assert half["success"] and half["finished"] is False
+    assert "resimulated_on_off_power_W" not in half and "free_power_W" not in half and half["on_off_seed"]
+    sprint_study._solved_here.clear()  # as in another worker process
+    done = sprint_study.finish_point(args, half, study=study)
+    assert "finished" not in done and done["rebuilt"]["iterations"] == 0
+    assert done["rebuilt"]["on_off_power_W"] == pytest.approx(half["on_off_power_W"], rel=1e-12)
+    whole = sprint_study.solve_point(args, seed=stored, study=study)
+    assert "finished" not in whole
+    for k in ("on_off_power_W", "resimulated_on_off_power_W", "free_power_W"):
+        assert done[k] == pytest.approx(whole[k], rel=1e-9), k
+    assert done["energy_balance"]["imbalance_J"] == pytest.approx(whole["energy_balance"]["imbalance_J"], abs=1e-6)
+    assert done["free_power_W"] >= done["on_off_power_W"]

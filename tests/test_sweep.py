@@ -340,7 +340,7 @@ def test_the_study_solves_a_point_of_another_formulation_again_from_itself(tmp_p
     write_point(tmp_path / "points", "standard_130rpm", dict(legacy, cadence_rpm=130.0, key="standard_130rpm"))
     seeds = []
 
-    def solve(args, seed=None, study=None):
+    def solve(args, seed=None, study=None, checks_apart=False):
         seeds.append((args["cadence_rpm"], seed["key"]))
         return dict(r, cadence_rpm=args["cadence_rpm"], formulation=sprint_study.formulation(args))
 
@@ -405,7 +405,7 @@ def test_a_one_cadence_run_keeps_the_stored_sweep_in_the_tables(tmp_path, monkey
                                                                  key=f"standard_{c:g}rpm"))
     seeds = []
 
-    def solve(args, seed=None, study=None):
+    def solve(args, seed=None, study=None, checks_apart=False):
         seeds.append((args["cadence_rpm"], seed["key"]))
         return dict(r, cadence_rpm=args["cadence_rpm"], formulation=sprint_study.formulation(args), on_off_power_W=1.0)
 
@@ -508,3 +508,39 @@ def test_the_first_point_of_the_second_group_starts_before_the_first_groups_walk
     settings = SprintStudySettings(cadences_rpm=(60.0, 110.0, 140.0))
     points = [(point_key(m, c), point_args(settings, m, c)) for m in settings.models for c in settings.cadences_rpm]
     assert sorted(first_points(points)) == ["no_activation_dynamics_110rpm", "standard_110rpm"]
+
+
+def test_a_point_in_two_stages_seeds_its_neighbours_before_its_checks(tmp_path):
+    """With ``finish``: a point whose first stage says finished=False is written and seeds the next
+    point at once, its second stage runs as a task of its own and replaces it; a failing second
+    stage fails that point only; a re-run finishes a stored unfinished point without solving it."""
+    events = []
+
+    def solve(args, seed):
+        events.append(("solve", args["x"], None if seed is None else seed["key"]))
+        return {"success": True, "status": "ok", "finished": False, "y": args["x"]}
+
+    def finish(args, result):
+        events.append(("finish", args["x"]))
+        if args["x"] == 2.0:
+            raise RuntimeError("re-simulation diverged")
+        return dict(result, checked=True)
+
+    dist = lambda a, b: abs(a["x"] - b["x"])  # noqa: E731
+    with ThreadPoolExecutor(1) as ex:
+        res = run_sweep(_points(4), solve, tmp_path, executor=ex, workers=1, distance=dist, log=lambda *a: None,
+                        finish=finish)
+    # one worker: every point is solved (each seeded by its solved neighbour) before any check
+    assert events[:4] == [("solve", 0.0, None), ("solve", 1.0, "p0"), ("solve", 2.0, "p1"), ("solve", 3.0, "p2")]
+    assert sorted(e[1] for e in events[4:]) == [0.0, 1.0, 2.0, 3.0] and all(e[0] == "finish" for e in events[4:])
+    assert all(res[k]["checked"] and "finished" not in res[k] for k in ("p0", "p1", "p3"))
+    assert not res["p2"]["success"] and "re-simulation diverged" in res["p2"]["status"] and res["p2"]["y"] == 2.0
+    assert json.loads((tmp_path / "p1.json").read_text())["checked"] is True
+    # interrupted after the first stage: the re-run finishes it and solves only the failed point
+    (tmp_path / "p3.json").write_text(json.dumps({"success": True, "status": "ok", "finished": False, "y": 3.0}))
+    events.clear()
+    with ThreadPoolExecutor(1) as ex:
+        res = run_sweep(_points(4), solve, tmp_path, executor=ex, workers=1, distance=dist, log=lambda *a: None,
+                        finish=finish)
+    assert sorted(events, key=str) == sorted([("solve", 2.0, "p1"), ("finish", 2.0), ("finish", 3.0)], key=str)
+    assert res["p3"]["checked"]
