@@ -128,8 +128,8 @@ class SprintSettings:
     # their node functions compiled to C (ocp.compiled: gcc, cached on disk; the first solve of a
     # model compiles, ~10 s)
     compiled_derivatives: bool = True
-    # MUMPS's permuting scaling in warm-started continuation steps (IPOPT's mumps_permuting_scaling:
-    # 0 none, 7 automatic; None: IPOPT's default, 7)
+    # MUMPS's permuting scaling in warm-started continuation steps and free-STIM bounds (IPOPT's
+    # mumps_permuting_scaling: 0 none, 7 automatic; None: IPOPT's default, 7)
     mumps_permuting_scaling: int | None = 0
 
     def __post_init__(self):
@@ -194,8 +194,11 @@ class IsokineticSprint:
                                        **dict(seeded, options={**seeded["options"], **warm, **steps}))
         self.seeded_free_solver = IpoptSolver(symbolic="SX", assembled=fast, compiled=comp, **seeded)
         self.remesh_solver = IpoptSolver(symbolic="MX", assembled=fast, compiled=comp, **seeded)
+        # the free-STIM bounds too: from 11 stored points without activation dynamics 8 converged in
+        # 600 iterations against 4, in 110 s against 151 s; two standard points: the same bounds
         self.bound_solver = IpoptSolver(symbolic="MX", assembled=fast, compiled=comp,
-                                        **dict(seeded, options={**seeded["options"], "mu_init": s.bound_mu_init}))
+                                        **dict(seeded, options={**seeded["options"], "mu_init": s.bound_mu_init,
+                                                                **steps}))
         self.warm_free_solver = IpoptSolver(symbolic="SX", warm_start=True, assembled=fast, compiled=comp,
                                             **dict(seeded, options={**seeded["options"], **warm}))
         # STIM acting on q directly (q jumps to q0 at a switch-off): both force-velocity tails linear
