@@ -983,17 +983,25 @@ class IsokineticSprint:
         included), then the on/off optimum solved again on ``intervals`` split in proportion to its
         phases (:meth:`rebalance_on_off`, two stages).  The coarse on/off's summary leads the result's
         ``stages``.  A failed solve on the way is returned as it failed."""
-        n = self.settings.cold_intervals or self.settings.intervals
-        free = self.solve_free(intervals=n)
+        free = self.solve_free(intervals=self.settings.cold_intervals or self.settings.intervals)
         if not free.success:
             return free, free.failed_copy("on_off")
+        return free, self.solve_on_off_coarse_first(free)
+
+    def solve_on_off_coarse_first(self, free: "SprintSolution"):
+        """On/off from a free-STIM optimum on ``cold_intervals`` (the order update included), then
+        solved again on ``intervals`` split in proportion to its phases (:meth:`rebalance_on_off`,
+        two stages); the coarse on/off's summary leads the result's ``stages``.  From the free
+        optimum walked to 220 rpm (standard model) the on/off on 60 intervals ran out of 600
+        iterations (62 s); this way 35 iterations on 30 and the two stages (28 s in all), 1099.7 W."""
+        n = self.settings.cold_intervals or self.settings.intervals
         on_off = self.solve_on_off(free, intervals=n)
         if not on_off.success or n == self.settings.intervals:
-            return free, on_off
+            return on_off
         fine = self.rebalance_on_off(on_off, self.settings.intervals)  # another total: always solved
         fine.stages = [dict(on_off.summary(), intervals=n, order_updates=len(on_off.order_history))] + fine.stages
         fine.order_history = on_off.order_history
-        return free, fine
+        return fine
 
     def solve(self):
         """Free STIM and on/off from the reference guess (:meth:`solve_cold`), then the free-STIM

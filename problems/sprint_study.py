@@ -241,7 +241,8 @@ def _on_off_from_seed(args, settings, seed, study):
 
 def _on_off_by_free_stim(settings, seed, study):
     """After a failed on/off walk: free STIM walked in cadence from the seed's on/off (no switch
-    order to keep), then on/off from that free optimum, its switch order taken from it (SPEC 4.2).
+    order to keep), then on/off from that free optimum, its switch order taken from it (SPEC 4.2),
+    coarse first as in the cold chain (:meth:`IsokineticSprint.solve_on_off_coarse_first`).
     At 220 rpm, standard model, from the 200 rpm point: free STIM in 5 rpm steps, then on/off in
     198 s (835.1 W, re-simulated 835.0 W), where the on/off walk had failed beyond 202.5 rpm."""
     stored = StoredOnOff.from_dict(seed["on_off_seed"])
@@ -250,7 +251,7 @@ def _on_off_by_free_stim(settings, seed, study):
     if not free.success:
         return prob, free, steps
     prob = IsokineticSprint(replace(settings, max_iter=study.free_route_max_iter), prob.model)
-    on_off = prob.solve_on_off(free)
+    on_off = prob.solve_on_off_coarse_first(free)  # as the cold chain: on 60 intervals it failed at 220-240 rpm
     _log(f"    on/off {settings.cadence_rpm:g} rpm from its free STIM: {on_off.status}")
     return prob, on_off, steps + [dict(on_off.summary(), cadence_rpm=float(settings.cadence_rpm),
                                        from_rpm=float(settings.cadence_rpm), seeded_by="free STIM")]

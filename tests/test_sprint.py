@@ -686,7 +686,8 @@ def test_a_stored_point_guesses_each_phase_from_its_own_nodes():
 
 def test_the_free_stim_route_caps_its_on_off_solve(monkeypatch):
     """After a failed walk the on/off solve from the walked free optimum has its own budget (it
-    converged in 103-175 iterations where it converged; failures ran 2000, up to 20 min)."""
+    converged in 103-175 iterations where it converged; failures ran 2000, up to 20 min) and is
+    solved on the cold chain's coarse mesh first."""
     from problems import sprint_study
 
     class Free:
@@ -698,10 +699,11 @@ def test_the_free_stim_route_caps_its_on_off_solve(monkeypatch):
         return sprint_study.IsokineticSprint(settings), Free(), []
 
     def fake_solve_on_off(self, free, intervals=None):
-        seen["max_iter"] = self.settings.max_iter
+        seen["max_iter"], seen["intervals"] = self.settings.max_iter, intervals
 
         class OnOff:
-            status = "Solve_Succeeded"
+            status = "Maximum_Iterations_Exceeded"
+            success = False
 
             def summary(self):
                 return {}
@@ -713,6 +715,8 @@ def test_the_free_stim_route_caps_its_on_off_solve(monkeypatch):
     study = sprint_study.SprintStudySettings(free_route_max_iter=123)
     sprint_study._on_off_by_free_stim(SprintSettings(cadence_rpm=220.0), {"on_off_seed": {}}, study)
     assert seen["max_iter"] == 123
+    # coarse first, as the cold chain (on 60 intervals this solve failed at 220-240 rpm)
+    assert seen["intervals"] == SprintSettings().cold_intervals == 30
     with pytest.raises(ValueError, match="free_route_max_iter"):
         sprint_study.SprintStudySettings(free_route_max_iter=0)
 
