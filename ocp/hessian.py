@@ -27,9 +27,17 @@ import scipy.sparse as sps
 from .compiled import compiled, compiled_source
 
 
-def _linear_map(expr, w, p):
-    """(A, B, c) with expr = A w + B p + c (scipy CSR, CSR, array), or None if expr is not linear."""
-    f = ca.Function("linear_map", [w, p], [expr, ca.jacobian(expr, w), ca.jacobian(expr, p)])
+def _linear_map(expr, w, p, blocks=None):
+    """(A, B, c) with expr = A w + B p + c (scipy CSR, CSR, array), or None if expr is not linear.
+    ``blocks``: a list of column vectors instead of ``expr``, stacked, each block's derivatives taken
+    apart (one Function for all: one per block was 0.6 s of a 2 s sprint build; a Jacobian of the
+    stack rounds some coefficients otherwise, and IPOPT's paths feel such last bits)."""
+    if blocks is not None:
+        expr = ca.vertcat(*blocks)
+        jw, jp = ca.vertcat(*[ca.jacobian(b, w) for b in blocks]), ca.vertcat(*[ca.jacobian(b, p) for b in blocks])
+    else:
+        jw, jp = ca.jacobian(expr, w), ca.jacobian(expr, p)
+    f = ca.Function("linear_map", [w, p], [expr, jw, jp])
     nw, n_p = w.numel(), p.numel()
     c, A, B = f(np.zeros(nw), np.zeros(n_p))
     rng = np.random.default_rng(0)
@@ -280,9 +288,8 @@ class NodeAssembly:
         # constant rows: the linear constraint blocks and the collocation rows' linear part
         lin_rows, lin_cols, lin_vals = [np.zeros(0, int)], [np.zeros(0, int)], [np.zeros(0)]
         if tr.linear_rows:
-            # one linear map of all the blocks (one map per block was 0.6 s of a 2 s sprint build)
             exprs = [ca.vec(expr) for _, expr in tr.linear_rows]
-            m = _linear_map(ca.vertcat(*exprs), tr.w, tr.constants_mx)
+            m = _linear_map(None, tr.w, tr.constants_mx, blocks=exprs)
             if m is None:
                 for row, expr in tr.linear_rows:  # which block is not linear
                     if _linear_map(expr, tr.w, tr.constants_mx) is None:
