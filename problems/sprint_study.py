@@ -115,6 +115,12 @@ class SprintStudySettings:
     # a split within this many intervals of proportional in every phase is kept as it is (a 10 rpm
     # walk leaves 1-3 intervals of difference per phase; each rebalance costs 5-50 s)
     rebalance_tolerance_intervals: int = 1
+    # a point reached by the free-STIM route is followed back in the sweep: its solved neighbours
+    # solved again from it, each kept if its on/off power is higher, and so on outwards
+    # (follow_new_branch).  In the sweep from scratch the standard model's walk from 120 rpm stayed
+    # on a branch that ends near 215 rpm (868 W at 210 rpm); the route reached 1100 W at 220 rpm,
+    # and the committed points walked down from such a point lie 1-18 % higher at 160-210 rpm
+    follow_new_branches: bool = True
     # IPOPT's wall time [s] of any one solve of a point (SprintSettings.max_wall_time_s; None: no
     # cap).  A safety net: at 40 ms an iteration (on/off, 2 cores) it leaves room for 3000
     # iterations, more than any budget here; it bounds solves whose iterations turn slow (the
@@ -165,6 +171,9 @@ def distance(a, b, no_activation_from="neighbour"):
 
 
 FREE_BOUND = "at least the on/off power"
+# how a point was reached after its on/off walk failed: free STIM walked, on/off from it (a switch
+# order of its own, so often another local optimum: run_study follows it back, follow_new_branch)
+FREE_ROUTE = "continued, then from free STIM walked"
 
 
 def formulation(args):
@@ -328,13 +337,15 @@ def solve_point(args, seed=None, study: "SprintStudySettings | None" = None, che
         route = "continued"
         if not on_off.success and study.free_stim_route and seed["model"] == args["model"] == "standard":
             prob, on_off, more = _on_off_by_free_stim(settings, seed, study)
-            steps, route = steps + more, "continued, then from free STIM walked"
+            steps, route = steps + more, FREE_ROUTE
         out["continuation"] = (seed.get("continuation", []) if itself else []) + steps
+        out["route"] = route
         if not on_off.success:
             out.update(success=False, status=f"on/off ({route} from {seed.get('key')}): {on_off.status}",
                        time_s=time.perf_counter() - t0)
             return out
     else:
+        out["route"] = "cold start"
         lo, hi = COLD_START_RPM
         if not lo <= args["cadence_rpm"] <= hi:
             out["cold_start_warning"] = (f"a cold start at {args['cadence_rpm']:g} rpm: the cold chain is made for "
@@ -481,7 +492,9 @@ def run_study(settings: SprintStudySettings, out="results/van_soest", executor=N
                             executor=executor, workers=settings.workers,
                             distance=partial(distance, no_activation_from=settings.no_activation_from),
                             log=log, retry_failed=retry_failed, current=is_current, seeds=seeds, neighbours=neighbours,
-                            first=first_points(points), finish=partial(finish_point, study=settings))
+                            first=first_points(points), finish=partial(finish_point, study=settings),
+                            **({"follow_up": partial(follow_new_branch, grid=tuple(sorted(settings.cadences_rpm))),
+                                "accept": accept_branch} if settings.follow_new_branches else {}))
     else:  # already read by stored_points where of this formulation
         results = {k: stored[k][1] if k in stored else load_point(out / "points", k) for k, _ in points}
     # the tables cover every stored point of this formulation, not only this run's (a one-cadence
@@ -503,6 +516,72 @@ def run_study(settings: SprintStudySettings, out="results/van_soest", executor=N
                                           if v.get("best_resimulated_cadence_rpm") != v["optimal_cadence_rpm"] else "")
                                        for m, v in summary["models"].items() if v.get("optimal_cadence_rpm")))
     return summary
+
+
+def _branch_start(point, results):
+    """The key of the point a point's branch was followed from (itself if the free-STIM route
+    reached it; that of its seed if it continued one of its model), or None."""
+    seen = set()
+    while point is not None and point.get("key") not in seen:
+        if point.get("branch_of"):
+            return point["branch_of"]
+        if point.get("route") == FREE_ROUTE:
+            return point.get("key")
+        seen.add(point.get("key"))
+        seed = results.get(point.get("seeded_by")) if point.get("route") == "continued" else None
+        point = seed if seed is not None and seed.get("model") == point.get("model") else None
+    return None
+
+
+def follow_new_branch(key, point, results, grid):
+    """``run_sweep``'s follow-up: [(key, seed)] of points to solve again from another branch.
+    From a point the free-STIM route reached, its neighbours on the cadence ``grid`` (both sides);
+    from a point that replaced one by following a branch, the next one away from where the branch
+    started; and a point solved beside a branch it is not on, from its neighbour on that branch
+    (solved in parallel, it could not be seeded by it).  Failed neighbours are tried too."""
+    model = point.get("model")
+    grid = [float(c) for c in grid]
+    hits = [i for i, c in enumerate(grid) if abs(c - float(point.get("cadence_rpm", np.nan))) < 1e-9]
+    if not hits or model is None:
+        return []
+    i = hits[0]
+
+    def at(j):
+        return (point_key(model, grid[j]), results.get(point_key(model, grid[j]))) if 0 <= j < len(grid) else (None, None)
+
+    def away(j, start, from_j):  # whether j lies beyond from_j, seen from the branch's start
+        c0 = (results.get(start) or {}).get("cadence_rpm")
+        return c0 is not None and (abs(c0 - grid[from_j]) < 1e-9 or (grid[j] - grid[from_j]) * (grid[from_j] - c0) > 0)
+
+    out = []
+    start = _branch_start(point, results) if point.get("success") else None
+    for j in (i - 1, i + 1):
+        k2, nb = at(j)
+        if nb is None:
+            continue
+        if start is not None and _branch_start(nb, results) != start and away(j, start, i):
+            out.append((k2, dict(point, branch_of=start)))
+        s2 = _branch_start(nb, results) if nb.get("success") else None
+        if s2 is not None and s2 != start and away(i, s2, j):
+            out.append((key, dict(nb, branch_of=s2)))
+    return out
+
+
+def accept_branch(new, old, seed):
+    """``run_sweep``'s accept for :func:`follow_new_branch` (its seeds name their branch's start in
+    ``branch_of``): the point solved from the other branch
+    replaces ``old`` where it solved and its on/off power is higher (both NLP optima of the same
+    problem; the re-simulation check follows as for every point), with the replaced one kept in
+    short under ``other_branch``."""
+    if not new.get("success"):
+        return None
+    if old and old.get("success") and not new["on_off_power_W"] > old["on_off_power_W"] * (1.0 + 1e-9):
+        return None
+    out = dict(new, branch_of=seed["branch_of"])
+    if old and old.get("success"):
+        out["other_branch"] = {k: old.get(k) for k in ("cadence_rpm", "on_off_power_W", "resimulated_on_off_power_W",
+                                                      "on_off_deg", "seeded_by", "route")}
+    return out
 
 
 def first_points(points):

@@ -8,7 +8,9 @@
 - with a ``distance``, the first point (the anchor) is solved alone and the others follow
   nearest-first, each seeded with the closest point already solved (``seed`` argument);
 - with a ``finish``, a point can come in two stages: what its neighbours need (it seeds them at
-  once) and, as a task of its own, what they do not (checks, bounds).
+  once) and, as a task of its own, what they do not (checks, bounds);
+- with a ``follow_up``, a solved point can ask for others to be solved again from it (another
+  local optimum found on the way), each kept only if ``accept`` says so.
 
 Example (dask; not a dependency of this package)::
 
@@ -48,7 +50,7 @@ def write_point(folder, key, data):
 
 
 def run_sweep(points, solve_point, folder, executor=None, workers=2, distance=None, log=print, retry_failed=True,
-              current=None, seeds=None, neighbours=None, first=(), finish=None):
+              current=None, seeds=None, neighbours=None, first=(), finish=None, follow_up=None, accept=None):
     """Solve every point not yet solved; returns {key: result dict}.
 
     ``points``: list of (key, args) with a unique string key; ``solve_point(args, seed)`` returns a
@@ -66,7 +68,12 @@ def run_sweep(points, solve_point, folder, executor=None, workers=2, distance=No
     ``finish(args, result)``: the second stage of a point whose ``solve_point`` result says
     ``"finished": False``.  That result is written and seeds other points at once; ``finish`` runs
     as its own task (after every point that can start) and its result replaces it.  A stored
-    unfinished point is finished by a re-run."""
+    unfinished point is finished by a re-run.
+    ``follow_up(key, result, results)``: called with each point once it is solved or failed (and
+    with each stored one at the start); returns [(key, seed result)]: points to solve again seeded by that
+    result (each pair once).  ``accept(new, old, seed)`` returns what to store instead of ``old``
+    (e.g. ``new`` annotated) or None to keep ``old``; an accepted point is followed up in turn, and
+    a second stage of the replaced one that is still to come is dropped."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     if not points:
@@ -95,8 +102,20 @@ def run_sweep(points, solve_point, folder, executor=None, workers=2, distance=No
     own = executor is None
     pool = executor or ProcessPoolExecutor(max_workers=workers)
     t0 = time.perf_counter()
-    running = {}  # future -> (key, stage): "solve", or "finish" (the second stage)
-    done_count = len(results) - len(finishing)
+    running = {}  # future -> (key, stage, seed, version); stage "solve", "revisit" or "finish"
+    done = {k for k in results if k not in finishing}
+    revisits, tried = [], set()  # (key, seed result) to solve again; (key, seed key) queued once
+    version = dict.fromkeys(keys, 0)  # +1 when a revisit replaces a point: its older second stage is void
+    if follow_up is not None and accept is None:
+        raise ValueError("follow_up needs accept(new, old, seed) to decide what a revisit replaces.")
+
+    def queue_follow_ups(k, r):
+        if follow_up is None:
+            return
+        for j, seed in follow_up(k, r, results) or []:
+            if j in args_of and (j, seed.get("key")) not in tried:
+                tried.add((j, seed.get("key")))
+                revisits.append((j, seed))
 
     outside = {k: v for k, v in (neighbours or {}).items() if k not in args_of and v[1].get("success")}
     args_of_seed = {**{k: a for k, (a, _) in outside.items()}, **args_of}
@@ -136,11 +155,15 @@ def run_sweep(points, solve_point, folder, executor=None, workers=2, distance=No
         if distance is None or k in ready or not running:
             return False
         best = seed_distance(k)
-        return any(2.0 * distance(args_of[k], args_of[j]) < best for j, stage in running.values() if stage == "solve")
+        return any(2.0 * distance(args_of[k], args_of[j]) < best for j, stage, _, _ in running.values()
+                   if stage == "solve")
 
     try:
+        for k in keys:
+            if k in results:
+                queue_follow_ups(k, results[k])
         pending = list(todo)
-        while pending or running or finishing:
+        while pending or running or finishing or revisits:
             # keep the pool busy, nearest-to-solved first (better seeds), except points whose better
             # seed is still running; with a distance, the first point (the anchor) runs alone
             while pending:
@@ -152,30 +175,49 @@ def run_sweep(points, solve_point, folder, executor=None, workers=2, distance=No
                 if k is None:
                     break
                 pending.remove(k)
-                running[pool.submit(_guarded, solve_point, args_of[k], nearest_solved(k))] = (k, "solve")
-            # second stages where no point can start (they seed nothing)
+                running[pool.submit(_guarded, solve_point, args_of[k], nearest_solved(k))] = (k, "solve", None, 0)
+            # then revisits (they may lead to more), then second stages (they seed nothing)
+            while revisits and len(running) < max(workers, 1):
+                k, seed = revisits.pop(0)
+                running[pool.submit(_guarded, solve_point, args_of[k], seed)] = (k, "revisit", seed, version[k])
             while finishing and len(running) < max(workers, 1):
                 k = finishing.pop(0)
-                running[pool.submit(_guarded_finish, finish, args_of[k], results[k])] = (k, "finish")
+                running[pool.submit(_guarded_finish, finish, args_of[k], results[k])] = (k, "finish", None, version[k])
             finished, _ = wait(list(running), return_when=FIRST_COMPLETED)
             for fut in finished:
-                k, stage = running.pop(fut)
+                k, stage, seed, ver = running.pop(fut)
                 r = fut.result()
                 r["key"] = k
                 if stage == "finish":
+                    if ver != version[k]:
+                        log(f"  {k}: second stage of a replaced solution dropped")
+                        continue
                     r.pop("finished", None)
+                if stage == "revisit":
+                    new = accept(r, results.get(k), seed)
+                    log(f"  {k} again from {seed.get('key')}: {r.get('status')} {r.get('progress', '')}: "
+                        + ("replaces it" if new is not None else "kept as it was") + f"  {time.perf_counter() - t0:6.1f} s")
+                    if new is None:
+                        continue
+                    r = dict(new, key=k)
+                    version[k] += 1
+                    finishing = [j for j in finishing if j != k]
+                    done.discard(k)
                 if k in stale and not r.get("success"):  # kept: a re-run seeds from it again
                     r["stale_point"] = stale[k]
                 write_point(folder, k, r)
-                half = finish is not None and stage == "solve" and r.get("success") and r.get("finished") is False
+                half = finish is not None and stage != "finish" and r.get("success") and r.get("finished") is False
                 if half:
                     finishing.append(k)
                 else:
-                    done_count += 1
+                    done.add(k)
+                done_count = len(done)
                 if r.get("success"):
                     results[k] = r
                 else:
-                    results[k] = r if stage == "finish" else results.get(k, r)
+                    results[k] = r if stage != "solve" else results.get(k, r)
+                if stage != "finish":
+                    queue_follow_ups(k, r)
                 if half:
                     log(f"  [  ->  ] {k}: solved ({r.get('status')}) {r.get('progress', '')}; second stage queued  "
                         f"{time.perf_counter() - t0:6.1f} s")

@@ -544,3 +544,91 @@ def test_a_point_in_two_stages_seeds_its_neighbours_before_its_checks(tmp_path):
                         finish=finish)
     assert sorted(events, key=str) == sorted([("solve", 2.0, "p1"), ("finish", 2.0), ("finish", 3.0)], key=str)
     assert res["p3"]["checked"]
+
+
+def test_a_point_on_another_branch_is_followed_back_where_it_gives_more(tmp_path):
+    """follow_up/accept: p3 jumps to branch B (its walk from p2 on branch A fails), p4 follows it;
+    then p2, p1 are solved again from B and replaced (more power), p0's anchor value is better on A
+    and kept.  Every stored point ends finished, with its second stage of the kept solution."""
+    def power(x, branch):
+        return {"A": 10.0 - x, "B": 20.0 - 3.0 * x}[branch] if not (branch == "B" and x == 0.0) else 0.0
+
+    def solve(args, seed):
+        x = args["x"]
+        branch = "A" if seed is None else seed["branch"]
+        jump = x == 3.0 and branch == "A"
+        branch = "B" if jump else branch
+        return {"success": True, "status": "ok", "finished": False, "branch": branch, "jump": jump,
+                "power": power(x, branch), "x": x}
+
+    finished = []
+
+    def finish(args, result):
+        finished.append((args["x"], result["branch"]))
+        return dict(result, checked=True)
+
+    def follow_up(key, r, results):
+        if not (r.get("jump") or r.get("followed")):
+            return []
+        below = f"p{int(r['x']) - 1}"
+        return [(below, r)] if below in results and results[below]["branch"] != r["branch"] else []
+
+    def accept(new, old, seed):
+        return dict(new, followed=True) if new["power"] > old["power"] else None
+
+    dist = lambda a, b: abs(a["x"] - b["x"])  # noqa: E731
+    with ThreadPoolExecutor(1) as ex:
+        res = run_sweep(_points(5), solve, tmp_path, executor=ex, workers=1, distance=dist, log=lambda *a: None,
+                        finish=finish, follow_up=follow_up, accept=accept)
+    assert [res[f"p{i}"]["branch"] for i in range(5)] == ["A", "B", "B", "B", "B"]
+    assert [res[f"p{i}"]["power"] for i in range(5)] == [10.0, 17.0, 14.0, 11.0, 8.0]
+    assert all(res[f"p{i}"]["checked"] and "finished" not in res[f"p{i}"] for i in range(5))
+    assert sorted(finished) == [(0.0, "A"), (1.0, "B"), (2.0, "B"), (3.0, "B"), (4.0, "B")]
+    assert json.loads((tmp_path / "p1.json").read_text())["branch"] == "B"
+    with pytest.raises(ValueError, match="accept"):
+        run_sweep(_points(2), solve, tmp_path, follow_up=follow_up)
+
+
+def test_the_sprint_follows_a_point_of_the_free_stim_route_back():
+    """follow_new_branch on a sweep 180-240 rpm: 220 came by the free-STIM route after its walk from
+    210 failed; 230 continued from 220, 240 failed.  From 220: 210 (another branch) and 240 (failed)
+    are solved again from it, not 230 (on its branch already).  From 210 once replaced: 200, away from
+    220, not 220.  A point solved beside the branch, 200 seen from 210's new branch, asks for itself."""
+    from problems.sprint_study import FREE_ROUTE, accept_branch, follow_new_branch
+
+    def pt(c, route="continued", seeded_by=None, power=900.0, success=True, **kw):
+        return {"key": f"standard_{c}rpm", "model": "standard", "cadence_rpm": float(c), "route": route,
+                "seeded_by": seeded_by, "success": success, "on_off_power_W": power, **kw}
+
+    grid = (180.0, 190.0, 200.0, 210.0, 220.0, 230.0, 240.0)
+    results = {p["key"]: p for p in (
+        pt(180, seeded_by="standard_170rpm"), pt(190, seeded_by="standard_180rpm"),
+        pt(200, seeded_by="standard_190rpm"), pt(210, seeded_by="standard_200rpm", power=868.0),
+        pt(220, route=FREE_ROUTE, seeded_by="standard_210rpm", power=1099.7),
+        pt(230, seeded_by="standard_220rpm", power=1066.0), pt(240, success=False, seeded_by="standard_210rpm"))}
+    asked = follow_new_branch("standard_220rpm", results["standard_220rpm"], results, grid)
+    assert sorted(k for k, _ in asked) == ["standard_210rpm"]  # 240 is not a grid neighbour of 220
+    assert all(seed["branch_of"] == "standard_220rpm" for _, seed in asked)
+    assert follow_new_branch("standard_230rpm", results["standard_230rpm"], results, grid) == \
+        [("standard_240rpm", dict(results["standard_230rpm"], branch_of="standard_220rpm"))]
+    # 210 solved again from 220: more power, replaces it, and its follow-up goes on to 200 only
+    new = accept_branch(dict(results["standard_210rpm"], on_off_power_W=1129.0, seeded_by="standard_220rpm"),
+                        results["standard_210rpm"], asked[0][1])
+    assert new["branch_of"] == "standard_220rpm" and new["other_branch"]["on_off_power_W"] == 868.0
+    results["standard_210rpm"] = new
+    assert [k for k, _ in follow_new_branch("standard_210rpm", new, results, grid)] == ["standard_200rpm"]
+    # 200 (solved on the old branch) asks to be solved again from its neighbour on the new one
+    assert [(k, s["key"]) for k, s in follow_new_branch("standard_200rpm", results["standard_200rpm"], results,
+                                                          grid)] == [("standard_200rpm", "standard_210rpm")]
+    # less power, or a failed solve, keeps the stored point
+    assert accept_branch(dict(results["standard_200rpm"], on_off_power_W=899.0), results["standard_200rpm"],
+                         asked[0][1]) is None
+    assert accept_branch({"success": False}, results["standard_200rpm"], asked[0][1]) is None
+    # a point of the old branch that no new branch touches asks for nothing; a failed point on a
+    # branch's edge asks to be solved again from it (a failed route point too), and leads nowhere
+    assert follow_new_branch("standard_180rpm", results["standard_180rpm"], results, grid) == []
+    assert [(k, s["key"]) for k, s in follow_new_branch("standard_240rpm", results["standard_240rpm"], results,
+                                                          grid)] == [("standard_240rpm", "standard_230rpm")]
+    failed_route = pt(230, route=FREE_ROUTE, success=False)
+    assert [(k, s["key"]) for k, s in follow_new_branch("standard_230rpm", failed_route, dict(
+        results, standard_230rpm=failed_route), grid)] == [("standard_230rpm", "standard_220rpm")]
