@@ -328,7 +328,9 @@ def solve_point(args, seed=None, study: "SprintStudySettings | None" = None, che
         out["replaces"] = {"formulation": stored_formulation(seed),
                            **{k: seed.get(k) for k in ("on_off_power_W", "resimulated_on_off_power_W", "free_power_W")}}
         # where the point came from stays with it (its branch, its homotopy: hatze_rate_table)
-        out.update({k: seed[k] for k in ("other_branch", "branch_of", "smooth_switches") if k in seed})
+        out.update({k: seed[k] for k in ("other_branch", "branch_of", "on_branch", "smooth_switches") if k in seed})
+    elif seed is not None and seed.get("model") == args["model"] and _branch_start(seed):
+        out["on_branch"] = _branch_start(seed)  # continued from a point of another branch (follow_new_branch)
     found = None
     if seed is not None and seed.get("success") and "on_off_seed" in seed:
         found = _on_off_from_seed(args, settings, seed, study)
@@ -518,19 +520,13 @@ def run_study(settings: SprintStudySettings, out="results/van_soest", executor=N
     return summary
 
 
-def _branch_start(point, results):
-    """The key of the point a point's branch was followed from (itself if the free-STIM route
-    reached it; that of its seed if it continued one of its model), or None."""
-    seen = set()
-    while point is not None and point.get("key") not in seen:
-        if point.get("branch_of"):
-            return point["branch_of"]
-        if point.get("route") == FREE_ROUTE:
-            return point.get("key")
-        seen.add(point.get("key"))
-        seed = results.get(point.get("seeded_by")) if point.get("route") == "continued" else None
-        point = seed if seed is not None and seed.get("model") == point.get("model") else None
-    return None
+def _branch_start(point):
+    """The key of the point a point's branch was followed from: itself if the free-STIM route
+    reached it, else ``branch_of`` (replaced from that branch) or ``on_branch`` (continued from a
+    point of it, as the seed was when it seeded); None for the sweep's first branch."""
+    if point.get("branch_of"):
+        return point["branch_of"]
+    return point.get("key") if point.get("route") == FREE_ROUTE else point.get("on_branch")
 
 
 def follow_new_branch(key, point, results, grid):
@@ -554,14 +550,14 @@ def follow_new_branch(key, point, results, grid):
         return c0 is not None and (abs(c0 - grid[from_j]) < 1e-9 or (grid[j] - grid[from_j]) * (grid[from_j] - c0) > 0)
 
     out = []
-    start = _branch_start(point, results) if point.get("success") else None
+    start = _branch_start(point) if point.get("success") else None
     for j in (i - 1, i + 1):
         k2, nb = at(j)
         if nb is None:
             continue
-        if start is not None and _branch_start(nb, results) != start and away(j, start, i):
+        if start is not None and _branch_start(nb) != start and away(j, start, i):
             out.append((k2, dict(point, branch_of=start)))
-        s2 = _branch_start(nb, results) if nb.get("success") else None
+        s2 = _branch_start(nb) if nb.get("success") else None
         if s2 is not None and s2 != start and away(i, s2, j):
             out.append((key, dict(nb, branch_of=s2)))
     return out

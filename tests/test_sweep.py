@@ -591,7 +591,7 @@ def test_a_point_on_another_branch_is_followed_back_where_it_gives_more(tmp_path
 
 def test_the_sprint_follows_a_point_of_the_free_stim_route_back():
     """follow_new_branch on a sweep 180-240 rpm: 220 came by the free-STIM route after its walk from
-    210 failed; 230 continued from 220, 240 failed.  From 220: 210 (another branch) and 240 (failed)
+    210 failed; 230 continued from 220 (on its branch), 240 failed.  From 220: 210 (another branch) and 240 (failed)
     are solved again from it, not 230 (on its branch already).  From 210 once replaced: 200, away from
     220, not 220.  A point solved beside the branch, 200 seen from 210's new branch, asks for itself."""
     from problems.sprint_study import FREE_ROUTE, accept_branch, follow_new_branch
@@ -605,7 +605,7 @@ def test_the_sprint_follows_a_point_of_the_free_stim_route_back():
         pt(180, seeded_by="standard_170rpm"), pt(190, seeded_by="standard_180rpm"),
         pt(200, seeded_by="standard_190rpm"), pt(210, seeded_by="standard_200rpm", power=868.0),
         pt(220, route=FREE_ROUTE, seeded_by="standard_210rpm", power=1099.7),
-        pt(230, seeded_by="standard_220rpm", power=1066.0), pt(240, success=False, seeded_by="standard_210rpm"))}
+        pt(230, seeded_by="standard_220rpm", power=1066.0, on_branch="standard_220rpm"), pt(240, success=False, seeded_by="standard_210rpm"))}
     asked = follow_new_branch("standard_220rpm", results["standard_220rpm"], results, grid)
     assert sorted(k for k, _ in asked) == ["standard_210rpm"]  # 240 is not a grid neighbour of 220
     assert all(seed["branch_of"] == "standard_220rpm" for _, seed in asked)
