@@ -193,6 +193,10 @@ class IsokineticSprint:
         self.warm_solver = IpoptSolver(symbolic="MX", warm_start=True, assembled=fast, compiled=comp,
                                        **dict(seeded, options={**seeded["options"], **warm, **steps}))
         self.seeded_free_solver = IpoptSolver(symbolic="SX", assembled=fast, compiled=comp, **seeded)
+        # seeded, without MUMPS's permuting scaling (the free-STIM route's on/off: at 220 rpm, from the
+        # same free optimum, 25 iterations on 30 intervals where the default scaling ran out of 600)
+        self.seeded_unscaled_solver = IpoptSolver(symbolic="MX", assembled=fast, compiled=comp,
+                                                  **dict(seeded, options={**seeded["options"], **steps}))
         self.remesh_solver = IpoptSolver(symbolic="MX", assembled=fast, compiled=comp, **seeded)
         # the free-STIM bounds too: from 11 stored points without activation dynamics 8 converged in
         # 600 iterations against 4, in 110 s against 151 s; two standard points: the same bounds
@@ -797,8 +801,9 @@ class IsokineticSprint:
             events += [(onset, i, +1), (onset + dur, i, -1)]
         return sort_events(events, self.period)
 
-    def solve_on_off(self, free: "SprintSolution", intervals=None):
-        """On/off seeded by the free-STIM optimum; collapsed phases trigger an order update."""
+    def solve_on_off(self, free: "SprintSolution", intervals=None, solver=None):
+        """On/off seeded by the free-STIM optimum; collapsed phases trigger an order update.
+        ``solver``: of the first solve (default ``seeded_solver``)."""
         events = self.events_from_free(free)
         ocp = self.build_on_off(events, intervals=intervals)
         # from this rough start (phases widened to 1 % of the cycle) lifted phase start times did not
@@ -806,7 +811,7 @@ class IsokineticSprint:
         # problems, which start near an optimum, keep the lifting (120 -> 125 rpm: 51 vs 84 iterations)
         ocp.lift_phase_times = False
         best = self._solve("on_off", ocp, guess=_CycleGuess(free.solution, ocp.sprint_phase_guess, self.period),
-                           solver=self.seeded_solver)
+                           solver=solver or self.seeded_solver)
         return self._update_order(best)
 
     def refine_on_off(self, on_off: "SprintSolution", factor=2):
@@ -988,14 +993,15 @@ class IsokineticSprint:
             return free, free.failed_copy("on_off")
         return free, self.solve_on_off_coarse_first(free)
 
-    def solve_on_off_coarse_first(self, free: "SprintSolution"):
+    def solve_on_off_coarse_first(self, free: "SprintSolution", solver=None):
         """On/off from a free-STIM optimum on ``cold_intervals`` (the order update included), then
         solved again on ``intervals`` split in proportion to its phases (:meth:`rebalance_on_off`,
         two stages); the coarse on/off's summary leads the result's ``stages``.  From the free
         optimum walked to 220 rpm (standard model) the on/off on 60 intervals ran out of 600
-        iterations (62 s); this way 35 iterations on 30 and the two stages (28 s in all), 1099.7 W."""
+        iterations (62 s); this way 35 iterations on 30 and the two stages (28 s in all), 1099.7 W.
+        ``solver``: of the coarse solve (default ``seeded_solver``)."""
         n = self.settings.cold_intervals or self.settings.intervals
-        on_off = self.solve_on_off(free, intervals=n)
+        on_off = self.solve_on_off(free, intervals=n, solver=solver)
         if not on_off.success or n == self.settings.intervals:
             return on_off
         fine = self.rebalance_on_off(on_off, self.settings.intervals)  # another total: always solved

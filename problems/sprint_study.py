@@ -260,10 +260,19 @@ def _on_off_by_free_stim(settings, seed, study):
     if not free.success:
         return prob, free, steps
     prob = IsokineticSprint(replace(settings, max_iter=study.free_route_max_iter), prob.model)
-    on_off = prob.solve_on_off_coarse_first(free)  # as the cold chain: on 60 intervals it failed at 220-240 rpm
-    _log(f"    on/off {settings.cadence_rpm:g} rpm from its free STIM: {on_off.status}")
-    return prob, on_off, steps + [dict(on_off.summary(), cadence_rpm=float(settings.cadence_rpm),
-                                       from_rpm=float(settings.cadence_rpm), seeded_by="free STIM")]
+    # coarse first, as the cold chain (on 60 intervals it failed at 220-240 rpm), without MUMPS's
+    # permuting scaling and, if that fails, with it: from the free optimum walked to 220 rpm the
+    # coarse solve took 25 iterations without it and ran out of 600 with it (another walk's rounding:
+    # 35 with it)
+    for solver in (prob.seeded_unscaled_solver, prob.seeded_solver):
+        on_off = prob.solve_on_off_coarse_first(free, solver=solver)
+        scaling = "without" if solver is prob.seeded_unscaled_solver else "with"
+        _log(f"    on/off {settings.cadence_rpm:g} rpm from its free STIM ({scaling} permuting scaling): {on_off.status}")
+        steps = steps + [dict(on_off.summary(), cadence_rpm=float(settings.cadence_rpm), from_rpm=float(settings.cadence_rpm),
+                              seeded_by="free STIM", mumps_permuting_scaling=scaling)]
+        if on_off.success:
+            break
+    return prob, on_off, steps
 
 
 def resolve_stored_point(point, max_iter=None):
@@ -337,7 +346,9 @@ def solve_point(args, seed=None, study: "SprintStudySettings | None" = None, che
     if found is not None:
         prob, on_off, steps = found
         route = "continued"
-        if not on_off.success and study.free_stim_route and seed["model"] == args["model"] == "standard":
+        # (not for a point solved again from another branch: that branch ends where its walk fails)
+        if (not on_off.success and study.free_stim_route and seed["model"] == args["model"] == "standard"
+                and not seed.get("follows_branch")):
             prob, on_off, more = _on_off_by_free_stim(settings, seed, study)
             steps, route = steps + more, FREE_ROUTE
         out["continuation"] = (seed.get("continuation", []) if itself else []) + steps
@@ -556,10 +567,10 @@ def follow_new_branch(key, point, results, grid):
         if nb is None:
             continue
         if start is not None and _branch_start(nb) != start and away(j, start, i):
-            out.append((k2, dict(point, branch_of=start)))
+            out.append((k2, dict(point, branch_of=start, follows_branch=True)))
         s2 = _branch_start(nb) if nb.get("success") else None
         if s2 is not None and s2 != start and away(i, s2, j):
-            out.append((key, dict(nb, branch_of=s2)))
+            out.append((key, dict(nb, branch_of=s2, follows_branch=True)))
     return out
 
 

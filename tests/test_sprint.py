@@ -698,8 +698,9 @@ def test_the_free_stim_route_caps_its_on_off_solve(monkeypatch):
     def fake_continue_free(settings, stored, step, log=None):
         return sprint_study.IsokineticSprint(settings), Free(), []
 
-    def fake_solve_on_off(self, free, intervals=None):
+    def fake_solve_on_off(self, free, intervals=None, solver=None):
         seen["max_iter"], seen["intervals"] = self.settings.max_iter, intervals
+        seen.setdefault("solvers", []).append(solver.options.get("mumps_permuting_scaling"))
 
         class OnOff:
             status = "Maximum_Iterations_Exceeded"
@@ -715,8 +716,10 @@ def test_the_free_stim_route_caps_its_on_off_solve(monkeypatch):
     study = sprint_study.SprintStudySettings(free_route_max_iter=123)
     sprint_study._on_off_by_free_stim(SprintSettings(cadence_rpm=220.0), {"on_off_seed": {}}, study)
     assert seen["max_iter"] == 123
-    # coarse first, as the cold chain (on 60 intervals this solve failed at 220-240 rpm)
+    # coarse first, as the cold chain (on 60 intervals this solve failed at 220-240 rpm); without
+    # MUMPS's permuting scaling, then (the fake fails) with IPOPT's default
     assert seen["intervals"] == SprintSettings().cold_intervals == 30
+    assert seen["solvers"] == [0, None]
     with pytest.raises(ValueError, match="free_route_max_iter"):
         sprint_study.SprintStudySettings(free_route_max_iter=0)
 
@@ -766,3 +769,25 @@ def test_the_bound_and_checks_apart_give_what_one_stage_gives():
         assert done[k] == pytest.approx(whole[k], rel=1e-9), k
     assert done["energy_balance"]["imbalance_J"] == pytest.approx(whole["energy_balance"]["imbalance_J"], abs=1e-6)
     assert done["free_power_W"] >= done["on_off_power_W"]
+
+
+def test_a_point_solved_again_from_another_branch_does_not_take_the_free_stim_route(monkeypatch):
+    """A revisit (seed marked follows_branch by follow_new_branch) whose walk fails ends there:
+    the branch is not followed further (the free-STIM route, 100-250 s, is for the sweep's own
+    points); the same failure from an ordinary seed takes the route."""
+    from problems import sprint_study
+
+    class Failed:
+        success = False
+        status = "Maximum_Iterations_Exceeded"
+
+    routes = []
+    monkeypatch.setattr(sprint_study, "_on_off_from_seed", lambda args, settings, seed, study: (None, Failed(), []))
+    monkeypatch.setattr(sprint_study, "_on_off_by_free_stim",
+                        lambda settings, seed, study: routes.append(seed["key"]) or (None, Failed(), []))
+    args = {"model": "standard", "cadence_rpm": 200.0, "intervals": 60, "balanced_mesh": True}
+    seed = {"key": "standard_210rpm", "model": "standard", "cadence_rpm": 210.0, "success": True, "on_off_seed": {}}
+    out = sprint_study.solve_point(args, seed=dict(seed, branch_of="standard_240rpm", follows_branch=True))
+    assert not out["success"] and routes == []
+    out = sprint_study.solve_point(args, seed=seed)
+    assert not out["success"] and routes == ["standard_210rpm"] and out["route"] == sprint_study.FREE_ROUTE

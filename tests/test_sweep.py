@@ -610,7 +610,7 @@ def test_the_sprint_follows_a_point_of_the_free_stim_route_back():
     assert sorted(k for k, _ in asked) == ["standard_210rpm"]  # 240 is not a grid neighbour of 220
     assert all(seed["branch_of"] == "standard_220rpm" for _, seed in asked)
     assert follow_new_branch("standard_230rpm", results["standard_230rpm"], results, grid) == \
-        [("standard_240rpm", dict(results["standard_230rpm"], branch_of="standard_220rpm"))]
+        [("standard_240rpm", dict(results["standard_230rpm"], branch_of="standard_220rpm", follows_branch=True))]
     # 210 solved again from 220: more power, replaces it, and its follow-up goes on to 200 only
     new = accept_branch(dict(results["standard_210rpm"], on_off_power_W=1129.0, seeded_by="standard_220rpm"),
                         results["standard_210rpm"], asked[0][1])
