@@ -3,9 +3,13 @@ activation dynamics.  ``cyclingocp sprint`` runs it; results go to ``results/van
 
 Each (model, cadence) point is solved in a worker (see :mod:`problems.sweep`).  Standard model:
 free STIM, then one onset/offset per muscle seeded by it (phases) at the first point; every other
-point continues its nearest solved neighbour's on/off in cadence.  Model without activation
-dynamics: its first point comes from the standard model's on/off at the same cadence by the
-Hatze-rate homotopy (smooth switches), the others by continuation in cadence.
+point continues its nearest solved neighbour's on/off in cadence, and where that walk fails, walks
+free STIM and solves on/off from it (the free-STIM route; such a point is often on another local
+optimum, which the sweep then follows back through the solved points: ``follow_new_branch``).
+Model without activation dynamics: its first point comes from the standard model's on/off at the
+same cadence by the Hatze-rate homotopy, the others by continuation in cadence.  A point's optimum
+seeds its neighbours as soon as it is known; its free-STIM bound and checks follow as a task of
+their own (``finish_point``).
 """
 from __future__ import annotations
 
@@ -119,14 +123,16 @@ class SprintStudySettings:
     # solved again from it, each kept if its on/off power is higher, and so on outwards
     # (follow_new_branch).  In the sweep from scratch the standard model's walk from 120 rpm stayed
     # on a branch that ends near 215 rpm (868 W at 210 rpm); the route reached 1100 W at 220 rpm,
-    # and the committed points walked down from such a point lie 1-18 % higher at 160-210 rpm
+    # and the committed points walked down from such a point lie 1-30 % higher at 160-210 rpm
     follow_new_branches: bool = True
     # IPOPT's wall time [s] of any one solve of a point (SprintSettings.max_wall_time_s; None: no
-    # cap).  A safety net: at 40 ms an iteration (on/off, 2 cores) it leaves room for 3000
-    # iterations, more than any budget here; it bounds solves whose iterations turn slow (the
-    # free-STIM route's on/off solve at 240 rpm in the sweep from scratch of 2026-12-17: over 1 s an
-    # iteration, for over 11 min, holding one of the two workers)
-    solve_wall_time_s: float | None = 120.0
+    # cap).  A safety net, not a budget: it bounds solves whose iterations turn slow (the free-STIM
+    # route's on/off solve at 240 rpm in a sweep from scratch of 2026-12-17: over 1 s an iteration,
+    # for over 11 min, holding one of the two workers).  120 s was too tight for cold starts away
+    # from 120 rpm: the free-STIM stage from the reference guess hit it at 80, 140 and 190 rpm in
+    # the sweep benchmark's baseline (140 rpm had converged without a cap); the sweep itself, whose
+    # longest solve took 40 s, never did
+    solve_wall_time_s: float | None = 300.0
 
     def __post_init__(self):
         unknown = [m for m in self.models if m not in MODELS]
