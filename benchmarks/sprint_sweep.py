@@ -5,8 +5,10 @@ What ``cyclingocp sprint --sweep 60:240:10`` does in an empty folder: the standa
 from a cold start, every other standard point continued in cadence from its nearest solved
 neighbour, the 120 rpm point of the model without activation dynamics by the Hatze-rate homotopy
 from the standard one, its other points continued in cadence; each point then rebalances its mesh,
-solves its free-STIM bound and re-simulates its on/off optimum.  (Not included: the branch walks of
-``make sprint-sweep``.)  Each point's time is split into its parts from its own records.
+solves its free-STIM bound and re-simulates its on/off optimum; points reached by the free-STIM
+route are followed back (``follow_new_branch``).  (Not included: the branch walks of
+``make sprint-sweep`` from stored points.)  Each point's time is split into its parts from its own
+records; a point replaced by a follow-back counts with its final solution only.
 
 Baseline in the same run (``--baseline``, on by default): the same per-point work from a cold start
 at every cadence of the standard model (no continuation), on the same 2 workers.  The sweep starts
@@ -14,7 +16,7 @@ with an empty cache of compiled node functions (ocp.compiled), so it pays for co
 baseline, after it, finds them compiled.
 
 Writes results/benchmarks/sprint_sweep.json and .png.  Run: .venv/bin/python benchmarks/sprint_sweep.py
-(about 1 h on 2 cores: 42 min of sweep and 20 min of baseline, 2026-12-17).
+(about 35 min on 2 cores: 13 min of sweep and ~20 min of baseline, 2026-12-17).
 """
 from __future__ import annotations
 
