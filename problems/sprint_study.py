@@ -131,7 +131,7 @@ class SprintStudySettings:
     # for over 11 min, holding one of the two workers).  120 s was too tight for cold starts away
     # from 120 rpm: the free-STIM stage from the reference guess hit it at 80, 140 and 190 rpm in
     # the sweep benchmark's baseline (140 rpm had converged without a cap); the sweep itself, whose
-    # longest solve took 40 s, never did
+    # longest solve took 27 s (40 s with its build), never did
     solve_wall_time_s: float | None = 300.0
 
     def __post_init__(self):
