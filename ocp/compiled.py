@@ -27,6 +27,16 @@ COMPILER = os.environ.get("CC", "gcc")
 FLAGS = ("-O1", "-fPIC", "-shared")
 _loaded: dict[str, ca.Function] = {}
 _of_function: dict[int, tuple] = {}  # id(f) -> (f, compiled f)
+KEPT = 64  # entries of the in-process caches keyed by Function objects (oldest dropped first)
+
+
+def remember(cache: dict, key, value):
+    """``cache[key] = value``, dropping the oldest entries beyond ``KEPT`` (a long session meets
+    many models; the entries hold Functions alive)."""
+    cache[key] = value
+    while len(cache) > KEPT:
+        cache.pop(next(iter(cache)))
+    return value
 stats = {"compiled": 0, "loaded_from_disk": 0, "reused": 0, "failed": 0}
 
 
@@ -57,7 +67,7 @@ def compiled(f: ca.Function) -> ca.Function:
         stats["reused"] += 1
         return known[1]
     out = _compiled(f)
-    _of_function[id(f)] = (f, out)  # f kept alive, so its id is not reused
+    remember(_of_function, id(f), (f, out))  # f kept alive while remembered, so its id is not reused
     return out
 
 

@@ -24,19 +24,17 @@ import casadi as ca
 import numpy as np
 import scipy.sparse as sps
 
-from .compiled import compiled, compiled_source
+from .compiled import compiled, compiled_source, remember
 
 
-def _linear_map(expr, w, p, blocks=None):
+def _linear_map(expr, w, p):
     """(A, B, c) with expr = A w + B p + c (scipy CSR, CSR, array), or None if expr is not linear.
-    ``blocks``: a list of column vectors instead of ``expr``, stacked, each block's derivatives taken
-    apart (one Function for all: one per block was 0.6 s of a 2 s sprint build; a Jacobian of the
-    stack rounds some coefficients otherwise, and IPOPT's paths feel such last bits)."""
-    if blocks is not None:
-        expr = ca.vertcat(*blocks)
-        jw, jp = ca.vertcat(*[ca.jacobian(b, w) for b in blocks]), ca.vertcat(*[ca.jacobian(b, p) for b in blocks])
-    else:
-        jw, jp = ca.jacobian(expr, w), ca.jacobian(expr, p)
+    ``expr`` may be a list of column vectors: they are stacked, each differentiated apart (one
+    Function for all: one per block was 0.6 s of a 2 s sprint build; a Jacobian of the stack
+    rounds some coefficients otherwise, and IPOPT's paths feel such last bits)."""
+    blocks = list(expr) if isinstance(expr, (list, tuple)) else [expr]
+    expr = ca.vertcat(*blocks)
+    jw, jp = ca.vertcat(*[ca.jacobian(b, w) for b in blocks]), ca.vertcat(*[ca.jacobian(b, p) for b in blocks])
     f = ca.Function("linear_map", [w, p], [expr, jw, jp])
     nw, n_p = w.numel(), p.numel()
     c, A, B = f(np.zeros(nw), np.zeros(n_p))
@@ -289,7 +287,7 @@ class NodeAssembly:
         lin_rows, lin_cols, lin_vals = [np.zeros(0, int)], [np.zeros(0, int)], [np.zeros(0)]
         if tr.linear_rows:
             exprs = [ca.vec(expr) for _, expr in tr.linear_rows]
-            m = _linear_map(None, tr.w, tr.constants_mx, blocks=exprs)
+            m = _linear_map(exprs, tr.w, tr.constants_mx)
             if m is None:
                 for row, expr in tr.linear_rows:  # which block is not linear
                     if _linear_map(expr, tr.w, tr.constants_mx) is None:
@@ -383,8 +381,7 @@ def _node_derivatives(F, active, compile_them):
     code = compiled_source(F).replace(F.name(), "rhs")
     key = (hashlib.sha256(code.encode()).hexdigest(), tuple(int(a) for a in active), bool(compile_them))
     if key in _derivatives:
-        _derivatives_of[same] = (F, _derivatives[key])
-        return _derivatives[key]
+        return remember(_derivatives_of, same, (F, _derivatives[key]))[1]
     nx, nu, nz = F.size1_in(1), F.size1_in(2), F.size1_in(3)
     n_pp, n_cc, n_ss = F.size1_in(4), F.size1_in(5), F.size1_in(6)
     n_path, n_q = F.size1_out(1), F.size1_out(2)
@@ -412,5 +409,4 @@ def _node_derivatives(F, active, compile_them):
     out = _derivatives[key] = (hessian, jacobian, integrand_gradient, (hr, hc),
                                (np.asarray(jr, int), active[np.asarray(jc, int)]),
                                (np.asarray(qr, int), active[np.asarray(qc, int)]))
-    _derivatives_of[same] = (F, out)
-    return out
+    return remember(_derivatives_of, same, (F, out))[1]

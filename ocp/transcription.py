@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from .compiled import remember
 from .problem import Free, OptimalControlProblem, Phase
 from .schemes import Collocation, HermiteSimpson, Trapezoidal, _lagrange_matrices
 
@@ -29,7 +30,6 @@ _NODE_IO = (["t", "x", "u", "z", "p", "c", "s"], ["xdot", "path", "quad"])
 # before: the phases of one model, and every build of it, share one Function (on/off sprint: cse
 # of 16 phases x 2 transcriptions was 0.6 s of a 2 s build), so also one compiled library
 _node_functions: dict = {}
-_NODE_FUNCTIONS_KEPT = 64
 
 
 def _node_function_of(raw: ca.Function, syms, outs) -> ca.Function:
@@ -37,9 +37,7 @@ def _node_function_of(raw: ca.Function, syms, outs) -> ca.Function:
     key = hashlib.sha256(raw.serialize().encode()).hexdigest()
     F = _node_functions.get(key)
     if F is None:
-        if len(_node_functions) >= _NODE_FUNCTIONS_KEPT:  # oldest first: a long session meets many models
-            _node_functions.pop(next(iter(_node_functions)))
-        F = _node_functions[key] = ca.Function("rhs", syms, ca.cse(outs), *_NODE_IO)
+        F = remember(_node_functions, key, ca.Function("rhs", syms, ca.cse(outs), *_NODE_IO))
     return F
 
 
