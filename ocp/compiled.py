@@ -30,11 +30,11 @@ _of_function: dict[int, tuple] = {}  # id(f) -> (f, compiled f)
 KEPT = 64  # entries of the in-process caches keyed by Function objects (oldest dropped first)
 
 
-def remember(cache: dict, key, value):
-    """``cache[key] = value``, dropping the oldest entries beyond ``KEPT`` (a long session meets
-    many models; the entries hold Functions alive)."""
+def remember(cache: dict, key, value, kept=None):
+    """``cache[key] = value``, dropping the oldest entries beyond ``kept`` (default ``KEPT``; a
+    long session meets many models, and the entries hold Functions alive)."""
     cache[key] = value
-    while len(cache) > KEPT:
+    while len(cache) > (KEPT if kept is None else kept):
         cache.pop(next(iter(cache)))
     return value
 stats = {"compiled": 0, "loaded_from_disk": 0, "reused": 0, "failed": 0}

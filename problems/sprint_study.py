@@ -15,13 +15,14 @@ from __future__ import annotations
 
 import json
 import time
-from collections import OrderedDict
 from dataclasses import asdict, dataclass, replace
 from functools import partial
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
+
+from ocp.compiled import remember
 
 from .sprint import (COLD_START_RPM, IsokineticSprint, SprintSettings, StoredOnOff, continue_free, continue_on_off,
                      continue_to_no_activation, is_smooth)
@@ -281,14 +282,14 @@ def _on_off_by_free_stim(settings, seed, study):
     return prob, on_off, steps
 
 
-def resolve_stored_point(point, max_iter=None):
+def resolve_stored_point(point, max_iter=None, settings=None):
     """(problem, on/off solution) of a stored point (its JSON dict) solved again at its own cadence
     from its stored seed (the same NLP, started at its optimum), or None for a failed point or one
-    with smooth switches."""
+    with smooth switches.  ``settings``: the problem's (default: the point's model and cadence)."""
     seed = point.get("on_off_seed")
     if not point.get("success") or seed is None or seed.get("formulation", "phases") != "phases":
         return None
-    settings = SprintSettings(cadence_rpm=point["cadence_rpm"], activation_dynamics=MODELS[point["model"]])
+    settings = settings or SprintSettings(cadence_rpm=point["cadence_rpm"], activation_dynamics=MODELS[point["model"]])
     if max_iter is not None:
         settings = replace(settings, max_iter=max_iter)
     prob = IsokineticSprint(settings)
@@ -324,7 +325,7 @@ def _point_settings(args, study):
 
 # the on/off optimum of points this process solved, for their bound and checks if they run here
 # too (finish_point): {key: (on/off power [W], problem, solution)}, the latest few
-_solved_here: "OrderedDict[str, tuple]" = OrderedDict()
+_solved_here: dict = {}
 _SOLVED_KEPT = 4
 
 
@@ -400,9 +401,8 @@ def solve_point(args, seed=None, study: "SprintStudySettings | None" = None, che
         out.update(finished=False, time_s=time.perf_counter() - t0,
                    progress=f"on/off {out['on_off_power_W']:.0f} W, {time.perf_counter() - t0:.0f} s (bound and "
                             f"checks to follow)")
-        _solved_here[point_key(args["model"], args["cadence_rpm"])] = (out["on_off_power_W"], prob, on_off)
-        while len(_solved_here) > _SOLVED_KEPT:
-            _solved_here.popitem(last=False)
+        remember(_solved_here, point_key(args["model"], args["cadence_rpm"]), (out["on_off_power_W"], prob, on_off),
+                 kept=_SOLVED_KEPT)
         return out
     return _bound_and_checks(out, prob, on_off, settings, study, time.perf_counter() - t0)
 
@@ -419,8 +419,7 @@ def finish_point(args, point, study: "SprintStudySettings | None" = None):
     if here is not None and here[0] == point["on_off_power_W"]:
         _, prob, on_off = here
     else:
-        prob = IsokineticSprint(settings)
-        on_off = prob.solve_on_off_continued(StoredOnOff.from_dict(point["on_off_seed"]), update_order=False)
+        prob, on_off = resolve_stored_point(point, settings=settings)
         out["rebuilt"] = {"status": on_off.status, "iterations": on_off.solution.iterations,
                           "on_off_power_W": on_off.mean_power_legs if on_off.success else None}
         if not on_off.success:
@@ -592,9 +591,15 @@ def accept_branch(new, old, seed):
         return None
     out = dict(new, branch_of=seed["branch_of"])
     if old and old.get("success"):
-        out["other_branch"] = {k: old.get(k) for k in ("cadence_rpm", "on_off_power_W", "resimulated_on_off_power_W",
-                                                      "on_off_deg", "seeded_by", "route")}
+        out["other_branch"] = _replaced_summary(old)
     return out
+
+
+def _replaced_summary(point):
+    """What a point replaced by another branch keeps of its old solution (``other_branch``): its
+    continuation too, which :func:`hatze_rate_table` reads for a replaced homotopy point."""
+    return {k: point.get(k) for k in ("cadence_rpm", "on_off_power_W", "resimulated_on_off_power_W", "on_off_deg",
+                                      "seeded_by", "route", "continuation")}
 
 
 def first_points(points):
@@ -660,9 +665,7 @@ def follow_branch(settings: SprintStudySettings, start_key, out="results/van_soe
             if not better:
                 break
             if stored and stored.get("success"):
-                r["other_branch"] = {k: stored.get(k) for k in ("cadence_rpm", "on_off_power_W",
-                                                                "resimulated_on_off_power_W", "on_off_deg",
-                                                                "seeded_by", "continuation")}
+                r["other_branch"] = _replaced_summary(stored)
             r["branch_of"] = start_key
             write_point(folder, key, r)
             replaced.append(key)
