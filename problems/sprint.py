@@ -316,15 +316,20 @@ class IsokineticSprint:
         v_lo, v_up = s.ce_velocity_bounds or ((-20.0, 2000.0) if self.linear_tails else (-12.5, 25.0))
         v_scale = s.ce_velocity_scale or (5.0 if s.activation_dynamics else 50.0)
         v = ph.algebraic("v_ce", v_lo, v_up, size=n, scale=v_scale, guess=guess.get("v_ce"))
-        if s.activation_dynamics:
-            g = ph.state("gamma_rel", 0.0, 1.0, size=n, guess=guess.get("gamma_rel"))
-            ph.dynamics([(g, self.model.muscles.activation_dynamics.m * (stim - g))])
-        else:
-            g = stim
         ocp = ph.problem
         if not hasattr(ocp, "sprint_crank_speed"):  # [rad/s], one constant of the problem
             ocp.sprint_crank_speed = ocp.constant("crank_speed", self.omega)
         om = ocp.sprint_crank_speed
+        if s.activation_dynamics:
+            g = ph.state("gamma_rel", 0.0, 1.0, size=n, guess=guess.get("gamma_rel"))
+            # Hatze's rate constant m [1/s] a problem constant, as the crank speed: the steps of the
+            # Hatze-rate homotopy then share one node function (one compile instead of one per m,
+            # ~10 s each with an empty cache)
+            if not hasattr(ocp, "sprint_hatze_m"):
+                ocp.sprint_hatze_m = ocp.constant("hatze_m", self.model.muscles.activation_dynamics.m)
+            ph.dynamics([(g, ocp.sprint_hatze_m * (stim - g))])
+        else:
+            g = stim
         args = (ph.time, phi, w, lce, v, g)
         ph.dynamics([(phi, w), (w, F["nlp_foot_acceleration"](*args, 0.0 if reserve is None else reserve, om)),
                      (lce, v)])
@@ -419,7 +424,10 @@ class IsokineticSprint:
         onset = ocp.parameter("onset", on0 - np.pi, on0 + np.pi, size=n, guess=on0)
         duration = ocp.parameter("on_duration", 0.0, 2 * np.pi, size=n, guess=dur0)
         rise = ocp.constant("stim_rise_rad", math.radians(rise_deg))
-        stim = smooth_on(self.omega * ph.time, onset, duration, rise)
+        # the crank angle from the problem's crank-speed constant (_declare): one node function
+        # for every cadence, as with phases
+        ocp.sprint_crank_speed = ocp.constant("crank_speed", self.omega)
+        stim = smooth_on(ocp.sprint_crank_speed * ph.time, onset, duration, rise)
         power = self._declare(ph, stim, guess)
         ocp.periodic()
         ocp.sprint_power = ph.integral(power) / P

@@ -232,18 +232,25 @@ def test_phase_constants_are_values_of_their_phase(monkeypatch, tmp_path):
         ocp.phases[0].set_signal("gain", [1.0, 2.0])
 
 
-def test_sprint_phases_and_cadences_share_one_node_function():
+def test_sprint_phases_cadences_and_hatze_rates_share_one_node_function():
+    """Crank speed and Hatze's rate constant m are NLP parameters, not constants of the node
+    function: every phase, cadence and step of the Hatze-rate homotopy shares one (compiled once)."""
     from problems.sprint import IsokineticSprint, SprintSettings, sort_events
 
-    hessians = set()
-    for rpm in (110.0, 130.0):
+    hessians, constants = set(), []
+    for rpm, m in ((110.0, None), (130.0, None), (130.0, 45.0)):
         prob = IsokineticSprint(SprintSettings(cadence_rpm=rpm, intervals=16))
+        prob = prob.with_hatze_rate(m) if m else prob
         P = prob.period
         events = sort_events([(P * ((i / 8 + 0.1 * j) % 1.0), i, 1 - 2 * j) for i in range(8) for j in (0, 1)], P)
-        na = NodeAssembly(Transcription(prob.build_on_off(events, guess=prob.reference_guess(), intervals=16), "MX"),
-                          compiled=False)
+        tr = Transcription(prob.build_on_off(events, guess=prob.reference_guess(), intervals=16), "MX")
+        na = NodeAssembly(tr, compiled=False)
         hessians |= {id(ph["hessian"]) for ph in na.phases}
+        constants.append(tr.constants_of(tr.constant_values()))
     assert len(hessians) == 1
+    m0 = IsokineticSprint(SprintSettings()).model.muscles.activation_dynamics.m
+    assert [float(c["hatze_m"][0]) for c in constants] == [m0, m0, 45.0]
+    assert constants[0]["crank_speed"][0] < constants[1]["crank_speed"][0]
 
 
 def test_a_compiled_solve_reaches_the_uncompiled_optimum_through_a_compiled_copy(monkeypatch, tmp_path):
