@@ -1096,8 +1096,10 @@ def continue_on_off(settings: SprintSettings, source, step_rpm=5.0, model=None, 
             if abs(c - target) < 1e-9:
                 return prob, sol, steps
             step = min(2 * step, cap)  # a hard stretch of cadence need not last
-        elif step / 2 >= min_step - 1e-9:
-            step /= 2
+        elif (taken := abs(c_next - c)) / 2 >= min_step - 1e-9:
+            # half the step taken, not the step allowed: after a short last step (2.5 rpm left, 5
+            # allowed) halving the allowed one tried the same solve again (34 s of a sweep)
+            step = taken / 2
         else:
             return prob, sol, steps
 
@@ -1129,8 +1131,8 @@ def continue_free(settings: SprintSettings, source, step_rpm=5.0, model=None, lo
             if abs(c - target) < 1e-9:
                 return prob, sol, steps
             step = min(2 * step, step_rpm)
-        elif step / 2 >= step_rpm / 8 - 1e-9:
-            step /= 2
+        elif (taken := abs(c_next - c)) / 2 >= step_rpm / 8 - 1e-9:
+            step = taken / 2  # (as continue_on_off: the step taken, halved)
         else:
             return prob, sol, steps
 

@@ -412,6 +412,34 @@ def test_a_smooth_source_walks_with_phases_after_its_conversion(monkeypatch):
                                                         (125.0, sprint.SMOOTH, True)])
 
 
+def test_a_failed_last_step_is_halved_not_tried_again(monkeypatch):
+    """After a failed step shorter than the step allowed (the last 2.5 rpm of a 5 rpm walk), the
+    next step is half the step taken: halving the allowed step had tried the same solve again
+    (stand-ins that fail on steps over 2 rpm)."""
+    from types import SimpleNamespace
+
+    from problems import sprint
+
+    class Stand:
+        kind = "on_off"
+
+        def __init__(self, cadence, success=True):
+            self.cadence_rpm, self.success = cadence, success
+            self.status = "Solve_Succeeded" if success else "Maximum_Iterations_Exceeded"
+            self.solution = SimpleNamespace(phases=[SimpleNamespace(duration=0.1)])
+
+        def summary(self):
+            return {"formulation": self.kind, "success": self.success}
+
+    monkeypatch.setattr(sprint.IsokineticSprint, "solve_on_off_continued",
+                        lambda prob, source, update_order=True: Stand(
+                            prob.settings.cadence_rpm, abs(prob.settings.cadence_rpm - source.cadence_rpm) <= 2.0))
+    prob, sol, steps = sprint.continue_on_off(SprintSettings(cadence_rpm=130.0), Stand(127.5), step_rpm=5.0)
+    assert sol.success and prob.settings.cadence_rpm == 130.0
+    assert [(s["from_rpm"], s["cadence_rpm"], s["success"]) for s in steps] == [
+        (127.5, 130.0, False), (127.5, 128.75, True), (128.75, 130.0, True)]
+
+
 def test_stored_seed_carries_the_multipliers(solved):
     """A neighbour in another process starts from the optimum's multipliers too (warm start)."""
     import json
