@@ -28,7 +28,7 @@ import casadi as ca
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from ocp import Free, IpoptSolver, OptimalControlProblem, Transcription
+from ocp import Free, IpoptSolver, OptimalControlProblem
 from .van_soest_casius import VanSoestCasiusModel, build_model, reference_foot_angle
 
 # a first guess of who is on where (crank deg): extensors in the downstroke, flexors in the upstroke;
@@ -1697,22 +1697,26 @@ class SprintSolution:
         lam_g = sol.multipliers[1]
         per_deg = -prob.settings.power_scale_W * prob.settings.legs * prob.period / 360.0
         names, ev = prob.model.names, self.solved_events()
-        frozen = self.ocp.sprint_frozen
         own = tr.lagrangian_gradient(x, lam_g)
+        patterns = pattern_of_phases(self.ocp.sprint_events, prob.n)
         out = []
         for k in self.collapsed_phases(tol):
-            ocp = prob.build_on_off(self.swapped_events(k), layout=self.phase_layout(), frozen=frozen)
-            ocp.lift_phase_times = self.ocp.lift_phase_times
-            swapped = Transcription(ocp, "MX")
-            if not swapped.same_layout(tr):
-                raise RuntimeError(f"the swapped problem at phase {k} does not have the solved problem's layout.")
+            # the exchange changes phase k's pattern only, a value of the NLP (a held phase constant):
+            # the same NLP with that value, not another one built (1.1-1.3 s a point, 2026-12-17)
+            pat = pattern_of_phases(self.swapped_events(k), prob.n)[k]
+            phase = self.ocp.phases[k]
+            phase.set_signal("stim", pat)
+            try:
+                swapped_constants = tr.constant_values()
+            finally:
+                phase.set_signal("stim", patterns[k])
             e1, e2 = ev[k], ev[(k + 1) % len(ev)]
             out.append({"phase": k, "switches": [f"{names[e1[1]]} {'on' if e1[2] > 0 else 'off'}",
                                                  f"{names[e2[1]]} {'on' if e2[2] > 0 else 'off'}"],
                         "crank_deg": float(np.mod(prob.omega * e1[0], 2 * np.pi) * 180 / np.pi),
                         "open_W_per_deg": float(per_deg * own[tr.duration_index(k)]),
-                        "swapped_W_per_deg": float(per_deg * swapped.lagrangian_gradient(x, lam_g)[
-                            swapped.duration_index(k)])})
+                        "swapped_W_per_deg": float(per_deg * tr.lagrangian_gradient(x, lam_g, swapped_constants)[
+                            tr.duration_index(k)])})
         return out
 
     def trajectory(self, samples=361):

@@ -4,6 +4,7 @@ import json
 import numpy as np
 import pytest
 
+from ocp import Transcription
 from problems.sprint import IsokineticSprint, SprintSettings, pattern_of_phases
 
 
@@ -58,6 +59,15 @@ def test_collapsed_phases_price_their_switches(solved):
         assert [e[0] for e in ev] == pytest.approx([ps.start_time for ps in on.solution.phases], abs=1e-12)
         old, new = pattern_of_phases(on.ocp.sprint_events, prob.n), pattern_of_phases(ev, prob.n)
         assert [j for j in range(len(ev)) if not np.array_equal(old[j], new[j])] == [k]
+        # the price of the exchange from the swapped problem built as its own NLP (the same layout)
+        swapped = prob.build_on_off(ev, layout=on.phase_layout(), frozen=on.ocp.sprint_frozen)
+        swapped.lift_phase_times = on.ocp.lift_phase_times
+        tr, sw = on.solution.transcription, Transcription(swapped, "MX")
+        assert sw.same_layout(tr)
+        x = on.solution.nlp_vector * tr.variable_scales()
+        per_deg = -prob.settings.power_scale_W * prob.settings.legs * prob.period / 360.0
+        built = per_deg * sw.lagrangian_gradient(x, on.solution.multipliers[1])[sw.duration_index(k)]
+        assert s["swapped_W_per_deg"] == pytest.approx(built, rel=1e-9, abs=1e-9)
     assert any("switch_sensitivities" in h for h in on.order_history)
 
 
