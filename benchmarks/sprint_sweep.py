@@ -43,7 +43,7 @@ def parts_of(point):
     route it took: cold chain, walk in cadence, or the Hatze-rate homotopy from the other model),
     mesh rebalance, free-STIM bound, checks (re-simulation, trajectories, switch prices, and the
     optimum's rebuild where they ran in another process than the optimum); and the
-    share of failed continuation steps (400 iterations each, then the step is halved)."""
+    share of failed continuation steps (each at SprintStudySettings.continuation_max_iter, then the step is halved)."""
     timing = point.get("timing_s") or {}
     seed = point.get("seeded_by")
     route = "cold_s" if not seed else ("walk_s" if seed.startswith(point.get("model", "")) else "homotopy_s")

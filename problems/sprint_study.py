@@ -65,8 +65,11 @@ class SprintStudySettings:
     # at most this [rpm] (measured 120 -> 135: 33-50 iterations per 5 rpm step); the first point
     # (nearest 120 rpm) is solved from the reference guess: free STIM, then on/off
     cadence_step_rpm: float = 5.0
-    # IPOPT iterations per continuation step before the step is halved (120 -> 115 rpm took 209)
-    continuation_max_iter: int = 400
+    # IPOPT iterations per continuation step before the step is halved (120 -> 115 rpm took 209).
+    # Of 156 converged walk steps (two sweeps from scratch and the stored points, 2026-12-17) 11
+    # took over 250 and 1 over 300 (349); 48 failed, each at the budget (400: ~12 s).  300 makes a
+    # failure ~3 s cheaper at the cost of halving the rare longer step
+    continuation_max_iter: int = 300
     # the order update (exchange the switches at a collapsed phase, solve again) after a continued
     # point: off.  In the sweep 110-170 rpm it never converged in 400 iterations (6 of 6 points,
     # 160-330 s each), but at 130-170 rpm those trials started from a rotated event list (fixed,
