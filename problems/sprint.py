@@ -777,6 +777,26 @@ class IsokineticSprint:
         model = replace(self.model, muscles=replace(mus, activation_dynamics=replace(mus.activation_dynamics, m=m)))
         return IsokineticSprint(replace(self.settings, activation_dynamics=True), model)
 
+    def compile_ahead(self, formulation="on_off"):
+        """Build, not solve, a small problem of ``formulation`` ("on_off": phases, or "smooth") for
+        this model and compile its node functions into the disk cache of :mod:`ocp.compiled`; any
+        process that builds that formulation later (any cadence, mesh or Hatze rate) loads them
+        instead of compiling (5-9 s a formulation with an empty cache).  A sweep's idle worker does
+        this while the first point solves alone.  Returns ``ocp.compiled.stats``."""
+        from ocp import compiled as compiled_functions
+
+        if formulation not in ("on_off", "smooth"):
+            raise ValueError(f"formulation must be 'on_off' or 'smooth', got {formulation!r}.")
+        P, guess = self.period, self.reference_guess(cycles=1)
+        if formulation == "smooth":
+            ocp = self.build_smooth_on_off(GUESS_PATTERN_DEG, intervals=4, guess=guess)
+        else:
+            events = [(P * (GUESS_PATTERN_DEG[m][k] % 360) / 360.0, i, sign)
+                      for i, m in enumerate(self.model.names) for k, sign in ((0, +1), (1, -1))]
+            ocp = self.build_on_off(sort_events(events, P), guess=guess, intervals=len(events))
+        self.seeded_solver.build(ocp)
+        return dict(compiled_functions.stats)
+
     def _solve_free_by_rate_homotopy(self, intervals):
         stages = []
         m0 = self.model.muscles.activation_dynamics.m

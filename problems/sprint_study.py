@@ -514,6 +514,7 @@ def run_study(settings: SprintStudySettings, out="results/van_soest", executor=N
                             distance=partial(distance, no_activation_from=settings.no_activation_from),
                             log=log, retry_failed=retry_failed, current=is_current, seeds=seeds, neighbours=neighbours,
                             first=first_points(points), finish=partial(finish_point, study=settings),
+                            warm_up=warm_up_tasks(settings),
                             **({"follow_up": partial(follow_new_branch, grid=tuple(sorted(settings.cadences_rpm))),
                                 "accept": accept_branch} if settings.follow_new_branches else {}))
     else:  # already read by stored_points where of this formulation
@@ -603,6 +604,30 @@ def _replaced_summary(point):
     continuation too, which :func:`hatze_rate_table` reads for a replaced homotopy point."""
     return {k: point.get(k) for k in ("cadence_rpm", "on_off_power_W", "resimulated_on_off_power_W", "on_off_deg",
                                       "seeded_by", "route", "continuation")}
+
+
+def compile_ahead(model, formulation):
+    """Compile the node functions of one formulation of ``model`` into the disk cache (a sweep's
+    warm-up, :func:`problems.sweep.run_sweep`'s ``warm_up``); returns what was compiled."""
+    t0 = time.perf_counter()
+    stats = IsokineticSprint(SprintSettings(activation_dynamics=MODELS[model])).compile_ahead(formulation)
+    return f"{model} {formulation}: {stats['compiled']} compiled in {time.perf_counter() - t0:.0f} s"
+
+
+def warm_up_tasks(settings: "SprintStudySettings"):
+    """What a sweep's idle worker compiles while the first point solves alone, in the order the
+    sweep needs it: the standard model's phases (the first point's on/off), the smooth switches of
+    the Hatze-rate homotopy and the phases of the model without activation dynamics (its first
+    point).  In a sweep from scratch that worker was idle for ~45 s; each formulation compiles
+    in 7-12 s.  None where compilation is off."""
+    from ocp.compiled import enabled
+
+    if not enabled():
+        return []
+    kinds = [("standard", "on_off")] if "standard" in settings.models else []
+    if "no_activation_dynamics" in settings.models:
+        kinds += [("standard", "smooth"), ("no_activation_dynamics", "on_off")]
+    return [partial(compile_ahead, m, f) for m, f in kinds]
 
 
 def first_points(points):

@@ -50,7 +50,8 @@ def write_point(folder, key, data):
 
 
 def run_sweep(points, solve_point, folder, executor=None, workers=2, distance=None, log=print, retry_failed=True,
-              current=None, seeds=None, neighbours=None, first=(), finish=None, follow_up=None, accept=None):
+              current=None, seeds=None, neighbours=None, first=(), finish=None, follow_up=None, accept=None,
+              warm_up=()):
     """Solve every point not yet solved; returns {key: result dict}.
 
     ``points``: list of (key, args) with a unique string key; ``solve_point(args, seed)`` returns a
@@ -73,7 +74,11 @@ def run_sweep(points, solve_point, folder, executor=None, workers=2, distance=No
     with each stored one at the start); returns [(key, seed result)]: points to solve again seeded by that
     result (each pair once).  ``accept(new, old, seed)`` returns what to store instead of ``old``
     (e.g. ``new`` annotated) or None to keep ``old``; an accepted point is followed up in turn, and
-    a second stage of the replaced one that is still to come is dropped."""
+    a second stage of the replaced one that is still to come is dropped.
+    ``warm_up``: callables without arguments, run in order on the workers that the anchor leaves
+    idle while it solves alone (e.g. compiling what later points need); their results are only
+    logged, and none starts once the anchor is solved (or when there is no anchor: a resumed
+    sweep)."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     if not points:
@@ -147,6 +152,11 @@ def run_sweep(points, solve_point, folder, executor=None, workers=2, distance=No
     def seed_distance(k):  # to the nearest solved point
         return min((distance(args_of[k], args_of_seed[j]) for j in solved()), default=float("inf"))
 
+    warm_up = list(warm_up or ())
+
+    def anchor_alone():  # the anchor running, nothing solved yet
+        return distance is not None and not solved() and any(st == "solve" for _, st, _, _ in running.values())
+
     def waits(k):
         """Whether a running point is less than half as far from k as the nearest solved one: k then
         waits for it as its seed.  (Without it, in the sprint sweep from scratch, a point of the
@@ -176,6 +186,8 @@ def run_sweep(points, solve_point, folder, executor=None, workers=2, distance=No
                     break
                 pending.remove(k)
                 running[pool.submit(_guarded, solve_point, args_of[k], nearest_solved(k))] = (k, "solve", None, 0)
+            while warm_up and anchor_alone() and len(running) < max(workers, 1):
+                running[pool.submit(_guarded_warm_up, warm_up.pop(0))] = (None, "warm_up", None, 0)
             # then revisits (they may lead to more), then second stages (they seed nothing)
             while revisits and len(running) < max(workers, 1):
                 k, seed = revisits.pop(0)
@@ -187,6 +199,9 @@ def run_sweep(points, solve_point, folder, executor=None, workers=2, distance=No
             for fut in finished:
                 k, stage, seed, ver = running.pop(fut)
                 r = fut.result()
+                if stage == "warm_up":
+                    log(f"  warm-up while the first point solves: {r}  {time.perf_counter() - t0:6.1f} s")
+                    continue
                 r["key"] = k
                 if stage == "finish":
                     if ver != version[k]:
@@ -228,6 +243,13 @@ def run_sweep(points, solve_point, folder, executor=None, workers=2, distance=No
         if own:
             pool.shutdown()
     return {k: results.get(k) or load_point(folder, k) for k in keys}
+
+
+def _guarded_warm_up(task):
+    try:
+        return task()
+    except Exception as exc:  # noqa: BLE001 - a warm-up only saves time later; the sweep goes on
+        return f"failed: {exc!r}"
 
 
 def _guarded_finish(finish, args, result):

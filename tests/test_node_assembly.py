@@ -253,6 +253,27 @@ def test_sprint_phases_cadences_and_hatze_rates_share_one_node_function():
     assert constants[0]["crank_speed"][0] < constants[1]["crank_speed"][0]
 
 
+def test_compiled_ahead_serves_other_cadences_and_hatze_rates(monkeypatch, tmp_path):
+    """What a sweep's warm-up compiles (IsokineticSprint.compile_ahead) is what a later build of
+    the same formulation at another cadence and Hatze rate, in another process, needs: it
+    compiles nothing (loads from the disk cache)."""
+    from problems.sprint import IsokineticSprint, SprintSettings, sort_events
+
+    compiled = _fresh_compile_cache(monkeypatch, tmp_path)
+    stats = IsokineticSprint(SprintSettings(cadence_rpm=120.0)).compile_ahead("on_off")
+    assert stats["compiled"] >= 3  # node function, Hessian, Jacobian (and gradient)
+    _forget_compiled_functions(monkeypatch)  # as another process: only the disk cache is shared
+    before = dict(compiled.stats)
+    prob = IsokineticSprint(SprintSettings(cadence_rpm=133.0, intervals=16)).with_hatze_rate(40.0)
+    P = prob.period
+    events = [(P * (i / 8 + 0.3 * j), i, 1 - 2 * j) for i in range(8) for j in (0, 1)]
+    prob.warm_solver.build(prob.build_on_off(sort_events(events, P), guess=prob.reference_guess(cycles=1)))
+    assert compiled.stats["compiled"] == before["compiled"]
+    assert compiled.stats["loaded_from_disk"] - before["loaded_from_disk"] == stats["compiled"]
+    with pytest.raises(ValueError, match="formulation"):
+        prob.compile_ahead("free")
+
+
 def test_a_compiled_solve_reaches_the_uncompiled_optimum_through_a_compiled_copy(monkeypatch, tmp_path):
     _fresh_compile_cache(monkeypatch, tmp_path)
     a, b = _held_phases(), _held_phases()

@@ -137,6 +137,45 @@ def test_neighbours_seed_each_other(tmp_path):
     assert res["p1"]["seed"] == "p2"  # nearest first from the solved anchor
 
 
+def test_warm_ups_run_beside_the_anchor_only(tmp_path):
+    """Warm-up tasks fill the worker the anchor leaves idle, in order, and stop once the anchor
+    is solved; one that fails is logged, the sweep goes on; a resumed sweep (no anchor) runs none."""
+    import threading
+    import time
+
+    anchor_done, ran, lines = threading.Event(), [], []
+
+    def solve(args, seed):
+        if args["x"] == 0.0:
+            time.sleep(0.3)
+            anchor_done.set()
+        return _square(args, seed)
+
+    def task(name, fail=False):
+        def run():
+            ran.append((name, anchor_done.is_set()))
+            if fail:
+                raise RuntimeError("no compiler")
+            return name
+        return run
+
+    tasks = [task("a"), task("b", fail=True), task("c")]
+    slow = [lambda: time.sleep(0.5) or ran.append(("slow", anchor_done.is_set()))]
+    dist = lambda a, b: abs(a["x"] - b["x"])  # noqa: E731
+    with ThreadPoolExecutor(2) as ex:
+        res = run_sweep(_points(3), solve, tmp_path, executor=ex, workers=2, log=lines.append, distance=dist,
+                        warm_up=tasks + slow + [task("late")])
+    assert [r["success"] for r in res.values()] == [True, True, True]
+    assert ran[:3] == [("a", False), ("b", False), ("c", False)]
+    assert ("late", True) not in ran and ("late", False) not in ran  # the anchor was solved by then
+    assert any("failed: RuntimeError('no compiler')" in m for m in lines)
+    ran.clear()
+    with ThreadPoolExecutor(2) as ex:  # all stored: nothing to anchor, no warm-up
+        run_sweep(_points(3), solve, tmp_path, executor=ex, workers=2, log=lines.append, distance=dist,
+                  warm_up=[task("again")])
+    assert ran == []
+
+
 def test_empty_sweep_is_an_error(tmp_path):
     with pytest.raises(ValueError, match="no points"):
         run_sweep([], _square, tmp_path)
