@@ -109,7 +109,10 @@ def run_sweep(points, solve_point, folder, executor=None, workers=2, distance=No
     t0 = time.perf_counter()
     running = {}  # future -> (key, stage, seed, version); stage "solve", "revisit" or "finish"
     done = {k for k in results if k not in finishing}
-    revisits, tried = [], set()  # (key, seed result) to solve again; (key, seed key) queued once
+    # (key, seed result) to solve again; (key, seed key, seed version) solved or queued once: a
+    # revisit from the very seed a point was solved from repeats that solve (the sprint sweep of
+    # 2026-12-17 walked 230 -> 240 rpm twice, 60 s, after the first walk had failed)
+    revisits, tried = [], set()
     version = dict.fromkeys(keys, 0)  # +1 when a revisit replaces a point: its older second stage is void
     if follow_up is not None and accept is None:
         raise ValueError("follow_up needs accept(new, old, seed) to decide what a revisit replaces.")
@@ -118,8 +121,9 @@ def run_sweep(points, solve_point, folder, executor=None, workers=2, distance=No
         if follow_up is None:
             return
         for j, seed in follow_up(k, r, results) or []:
-            if j in args_of and (j, seed.get("key")) not in tried:
-                tried.add((j, seed.get("key")))
+            once = (j, seed.get("key"), version.get(seed.get("key"), 0))
+            if j in args_of and once not in tried:
+                tried.add(once)
                 revisits.append((j, seed))
 
     outside = {k: v for k, v in (neighbours or {}).items() if k not in args_of and v[1].get("success")}
@@ -185,7 +189,10 @@ def run_sweep(points, solve_point, folder, executor=None, workers=2, distance=No
                 if k is None:
                     break
                 pending.remove(k)
-                running[pool.submit(_guarded, solve_point, args_of[k], nearest_solved(k))] = (k, "solve", None, 0)
+                seed = nearest_solved(k)
+                if seed is not None:
+                    tried.add((k, seed.get("key"), version.get(seed.get("key"), 0)))
+                running[pool.submit(_guarded, solve_point, args_of[k], seed)] = (k, "solve", None, 0)
             while warm_up and anchor_alone() and len(running) < max(workers, 1):
                 running[pool.submit(_guarded_warm_up, warm_up.pop(0))] = (None, "warm_up", None, 0)
             # then revisits (they may lead to more), then second stages (they seed nothing)

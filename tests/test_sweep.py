@@ -628,6 +628,30 @@ def test_a_point_on_another_branch_is_followed_back_where_it_gives_more(tmp_path
         run_sweep(_points(2), solve, tmp_path, follow_up=follow_up)
 
 
+def test_no_revisit_from_the_seed_a_point_was_solved_from(tmp_path):
+    """A follow-up asking to solve a point again from the seed it was just solved from (the same
+    seed, not replaced since) is skipped: the solve would repeat itself.  From another seed it runs."""
+    calls = []
+
+    def solve(args, seed):
+        calls.append((args["x"], seed and seed["key"]))
+        ok = not (args["x"] == 2.0 and seed and seed["key"] == "p1")
+        return {"success": ok, "status": "ok" if ok else "failed", "x": args["x"]}
+
+    def follow_up(key, r, results):
+        p2 = results.get("p2")
+        if p2 is None or p2.get("success"):
+            return []
+        return [("p2", results[j]) for j in ("p1", "p3") if j in results and results[j].get("success")]
+
+    with ThreadPoolExecutor(1) as ex:
+        res = run_sweep(_points(4), solve, tmp_path, executor=ex, workers=1, log=lambda *a: None,
+                        distance=lambda a, b: abs(a["x"] - b["x"]), follow_up=follow_up,
+                        accept=lambda new, old, seed: new if new.get("success") else None)
+    assert calls == [(0.0, None), (1.0, "p0"), (2.0, "p1"), (3.0, "p1"), (2.0, "p3")]
+    assert res["p2"]["success"]
+
+
 def test_the_sprint_follows_a_point_of_the_free_stim_route_back():
     """follow_new_branch on a sweep 180-240 rpm: 220 came by the free-STIM route after its walk from
     210 failed; 230 continued from 220 (on its branch), 240 failed.  From 220: 210 (another branch) and 240 (failed)
