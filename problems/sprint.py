@@ -588,18 +588,49 @@ class IsokineticSprint:
         stim_of = self._stim_of(pattern_deg)
         lopt = mus.optimal_fiber_length
         pedal, lengths = self.model.leg.bike.pedal, self.model.mtc_lengths
-        foot = foot[0] if foot is not None else self._reference_foot()[0]
         hatze = mus.activation_dynamics
+        given = foot is not None
+        if not given:
+            foot = self._reference_foot()[0]
+
+            def lmt_at(t):
+                return np.array(lengths(np.append(pedal(self.omega * t), foot(t)))).ravel()
+        else:
+            # a solution's foot motion: its MTC lengths sampled every 0.1 deg of crank angle and
+            # interpolated (error ~2e-8 m); per step of the integrator the solution's polynomials
+            # and the length function took 5 of every 11 s of each Hatze-rate step's guess
+            G = 3600
+            grid = np.linspace(0.0, P, G + 1)
+            q = np.vstack([pedal(self.omega * grid), np.ravel(foot[0](grid))])
+            table = np.array(lengths(q))  # (muscles, G + 1): a CasADi Function maps over the columns
+
+            def lmt_at(t):
+                s = np.mod(t, P) / P * G
+                i = min(int(s), G - 1)
+                w = s - i
+                return table[:, i] * (1.0 - w) + table[:, i + 1] * w
 
         def rhs(t, x):
             lce_m, gr = x[:n], x[n:]
             g_eff = gr if self.settings.activation_dynamics else stim_of(t)
-            lmt = np.array(lengths(np.append(pedal(self.omega * t), foot(t)))).ravel()
+            lmt = lmt_at(t)
             qa = hatze.active_state(hatze.c * g_eff, lce_m / lopt)
             f_ce = mus.see_force(lmt - lce_m) - mus.pee_force(lce_m)
             vce = mus.ce_velocity(qa, lce_m / lopt, f_ce, linear_tails=self.linear_tails) * lopt
             dg = hatze.m * (stim_of(t) - gr) if self.settings.activation_dynamics else 0 * gr
             return np.concatenate([vce, dg])
+
+        if given:
+            # the same equations as one CasADi Function, STIM constant over each segment between
+            # switches: ~3x cheaper per call than the muscle library's numpy forms (the reference
+            # path above stays as it is: the cold chain starts from it, bit for bit)
+            F = self._driven_muscles_rhs()
+
+            def segment_rhs(stim):
+                return lambda t, x: np.array(F(x, stim, lmt_at(t))).ravel()
+        else:
+            def segment_rhs(stim):
+                return rhs
 
         edges = _switch_edges(on, P)
         x = np.concatenate([lopt * 1.0, np.full(n, 0.1)])
@@ -607,7 +638,7 @@ class IsokineticSprint:
         for c in range(cycles):
             for a, b in zip(edges[:-1], edges[1:]):
                 last = c == cycles - 1
-                sol = solve_ivp(rhs, (a, b), x, method="LSODA", rtol=1e-6, atol=1e-9,
+                sol = solve_ivp(segment_rhs(stim_of(0.5 * (a + b))), (a, b), x, method="LSODA", rtol=1e-6, atol=1e-9,
                                 t_eval=np.linspace(a, b, max(3, int(200 * (b - a) / P))),
                                 dense_output=last and dense_out is not None)
                 x = sol.y[:, -1]
@@ -619,6 +650,20 @@ class IsokineticSprint:
         t_all, x_all = np.concatenate(ts), np.concatenate(xs, axis=1)
         keep = np.concatenate([[True], np.diff(t_all) > 1e-12])
         return t_all[keep], x_all[:, keep], x
+
+    def _driven_muscles_rhs(self):
+        """(x = (l_CE [m], gamma/c), STIM, l_MTC [m]) -> dx/dt of the muscles (exact model), as
+        :meth:`_driven_muscles`'s right-hand side."""
+        n, mus = self.n, self.model.muscles
+        hatze, lopt = mus.activation_dynamics, ca.DM(mus.optimal_fiber_length)
+        x, stim, lmt = ca.SX.sym("x", 2 * n), ca.SX.sym("stim", n), ca.SX.sym("lmt", n)
+        lce_m, g = x[:n], x[n:]
+        g_eff = g if self.settings.activation_dynamics else stim
+        qa = hatze.active_state(hatze.c * g_eff, lce_m / lopt)
+        f_ce = mus.see_force(lmt - lce_m) - mus.pee_force(lce_m)
+        vce = mus.ce_velocity(qa, lce_m / lopt, f_ce, linear_tails=self.linear_tails) * lopt
+        dg = hatze.m * (stim - g) if self.settings.activation_dynamics else ca.SX.zeros(n)
+        return ca.Function("driven_muscles", [x, stim, lmt], [ca.vertcat(vce, dg)])
 
     # ------------------------------------------------------------------ forward simulation (exact model)
     def integrate_exact(self, x0, segments, rtol=1e-8, atol=1e-9, posture_limits=False):
@@ -1305,9 +1350,13 @@ def _foot_motion_of(source, r=1.0):
     (SprintSolution or StoredOnOff), stretched in time by ``r`` (new period / its period)."""
     src = source.solution  # one phase (smooth, stored) or several (phases): at_times spans them
 
-    def of(name, scale):
-        return lambda t: float(np.ravel(src.at_times(name, [src.start_time + np.mod(t / r - src.start_time,
-                                                                                    source.period)]))[0]) / scale
+    def of(name, scale):  # a float at a time, an array at an array of times
+        def value(t):
+            tt = np.asarray(t, float)
+            v = np.ravel(src.at_times(name, np.atleast_1d(src.start_time + np.mod(tt / r - src.start_time,
+                                                                                   source.period)))) / scale
+            return float(v[0]) if tt.ndim == 0 else v
+        return value
     return of("foot_angle", 1.0), of("foot_velocity", r)
 
 

@@ -422,6 +422,29 @@ def test_a_smooth_source_walks_with_phases_after_its_conversion(monkeypatch):
                                                         (125.0, sprint.SMOOTH, True)])
 
 
+@pytest.mark.parametrize("activation_dynamics", [True, False])
+def test_the_driven_muscles_function_is_the_muscle_library(activation_dynamics):
+    """The CasADi right-hand side of the driven muscles (guesses along a solution's foot motion)
+    equals the muscle library's numpy forms, concentric and eccentric, active and passive."""
+    prob = IsokineticSprint(SprintSettings(activation_dynamics=activation_dynamics))
+    mus, n = prob.model.muscles, prob.n
+    lopt, hatze = mus.optimal_fiber_length, mus.activation_dynamics
+    F = prob._driven_muscles_rhs()
+    rng = np.random.default_rng(4)
+    for _ in range(20):
+        lce_m = lopt * rng.uniform(0.6, 1.4, n)
+        g = rng.uniform(0.0, 1.0, n)
+        stim = rng.integers(0, 2, n).astype(float)
+        lmt = lce_m + mus.tendon_slack_length * rng.uniform(0.98, 1.06, n)
+        g_eff = g if activation_dynamics else stim
+        qa = hatze.active_state(hatze.c * g_eff, lce_m / lopt)
+        f_ce = mus.see_force(lmt - lce_m) - mus.pee_force(lce_m)
+        vce = mus.ce_velocity(qa, lce_m / lopt, f_ce, linear_tails=prob.linear_tails) * lopt
+        dg = hatze.m * (stim - g) if activation_dynamics else np.zeros(n)
+        out = np.array(F(np.concatenate([lce_m, g]), stim, lmt)).ravel()
+        assert out == pytest.approx(np.concatenate([vce, dg]), rel=1e-12, abs=1e-12)
+
+
 def test_a_failed_last_step_is_halved_not_tried_again(monkeypatch):
     """After a failed step shorter than the step allowed (the last 2.5 rpm of a 5 rpm walk), the
     next step is half the step taken: halving the allowed step had tried the same solve again
