@@ -482,25 +482,32 @@ class IsokineticSprint:
         problem, so its optimum seeded by it is an upper bound of the on/off power (a free-STIM solve
         on a uniform mesh is not: the switches fall between its mesh points)."""
         sol, P = on_off.solution, self.period
-        ocp = OptimalControlProblem(f"sprint_free_bound_{self.settings.cadence_rpm:g}rpm", start_time=sol.start_time)
         patterns = pattern_of_phases(on_off.ocp.sprint_events, self.n)
-        total, kept = 0, []
-        for k, ps in enumerate(sol.phases):
-            if ps.duration <= 1e-9 * P:  # collapsed phase: nothing to control
-                continue
-            kept.append(k)
-            ph = ocp.add_phase(ps.duration, ps.phase.intervals, self.settings.scheme, name=f"p{k}")
-            stim = ph.control("stim", 0.0, 1.0, size=self.n, piecewise_constant=True, guess=np.asarray(patterns[k]))
-            total = total + ph.integral(self._declare(ph, stim))
+        # collapsed phases have nothing to control
+        kept = [k for k, ps in enumerate(sol.phases) if ps.duration > 1e-9 * P]
+        ocp = self._free_bound_problem(sol.start_time, [(sol.phases[k].duration, sol.phases[k].phase.intervals,
+                                                         patterns[k]) for k in kept], on_off.mean_power)
+        ocp.sprint_kept_phases = kept
+        return ocp
+
+    def _free_bound_problem(self, start_time, phases, power_floor, guess=None):
+        """Free STIM on fixed phases [(duration [s], intervals, STIM guess)] from ``start_time``, its
+        mean power (one leg) at least ``power_floor`` [W]."""
+        P = self.period
+        ocp = OptimalControlProblem(f"sprint_free_bound_{self.settings.cadence_rpm:g}rpm", start_time=start_time)
+        total = 0
+        for k, (duration, intervals, pattern) in enumerate(phases):
+            ph = ocp.add_phase(duration, intervals, self.settings.scheme, name=f"p{k}")
+            stim = ph.control("stim", 0.0, 1.0, size=self.n, piecewise_constant=True, guess=np.asarray(pattern))
+            total = total + ph.integral(self._declare(ph, stim, guess))
         ocp.periodic()
         ocp.sprint_power = total / P
         # no worse than its start: from the on/off optimum (feasible here) IPOPT's barrier path
         # ended 0.025-0.19 W below it at 210 rpm with mu_init 1e-6..1e-4 (a lower KKT point, no
         # bound); the global free optimum satisfies this, so the bound stays a bound
         scale = self.settings.power_scale_W
-        ocp.constraint((ocp.sprint_power - on_off.mean_power) / scale * self.settings.legs, lower=0.0, upper=ca.inf)
+        ocp.constraint((ocp.sprint_power - power_floor) / scale * self.settings.legs, lower=0.0, upper=ca.inf)
         ocp.maximize(ocp.sprint_power, scale=scale)
-        ocp.sprint_kept_phases = kept
         return ocp
 
     def solve_free_bound(self, on_off: "SprintSolution"):
@@ -601,7 +608,7 @@ class IsokineticSprint:
             # and the length function took 5 of every 11 s of each Hatze-rate step's guess
             G = 3600
             grid = np.linspace(0.0, P, G + 1)
-            q = np.vstack([pedal(self.omega * grid), np.ravel(foot[0](grid))])
+            q = np.vstack([pedal(self.omega * grid), _on_grid(foot[0], grid)])
             table = np.array(lengths(q))  # (muscles, G + 1): a CasADi Function maps over the columns
 
             def lmt_at(t):
@@ -823,18 +830,20 @@ class IsokineticSprint:
         return IsokineticSprint(replace(self.settings, activation_dynamics=True), model)
 
     def compile_ahead(self, formulation="on_off"):
-        """Build, not solve, a small problem of ``formulation`` ("on_off": phases, or "smooth") for
-        this model and compile its node functions into the disk cache of :mod:`ocp.compiled`; any
+        """Build, not solve, a small problem of ``formulation`` ("on_off": phases, "smooth", or the
+        "free_bound" of phases) for this model and compile its node functions into the disk cache of :mod:`ocp.compiled`; any
         process that builds that formulation later (any cadence, mesh or Hatze rate) loads them
         instead of compiling (5-9 s a formulation with an empty cache).  A sweep's idle worker does
         this while the first point solves alone.  Returns ``ocp.compiled.stats``."""
         from ocp import compiled as compiled_functions
 
-        if formulation not in ("on_off", "smooth"):
-            raise ValueError(f"formulation must be 'on_off' or 'smooth', got {formulation!r}.")
+        if formulation not in ("on_off", "smooth", "free_bound"):
+            raise ValueError(f"formulation must be 'on_off', 'smooth' or 'free_bound', got {formulation!r}.")
         P, guess = self.period, self.reference_guess(cycles=1)
         if formulation == "smooth":
             ocp = self.build_smooth_on_off(GUESS_PATTERN_DEG, intervals=4, guess=guess)
+        elif formulation == "free_bound":
+            ocp = self._free_bound_problem(0.0, [(P, 4, np.full(self.n, 0.5))], 0.0, guess=guess)
         else:
             events = [(P * (GUESS_PATTERN_DEG[m][k] % 360) / 360.0, i, sign)
                       for i, m in enumerate(self.model.names) for k, sign in ((0, +1), (1, -1))]
@@ -1343,6 +1352,18 @@ def angles_of_events(events, period, names):
     for t, i, sign in events:
         ang.setdefault(names[i], [None, None])[0 if sign > 0 else 1] = float(np.mod(t, period) / period * 360.0)
     return {m: tuple(ang[m]) for m in names}
+
+
+def _on_grid(f, ts):
+    """A function of time at an array of times: in one call where it takes arrays
+    (:func:`_foot_motion_of`'s do), else time by time."""
+    try:
+        out = np.ravel(np.asarray(f(ts), float))
+        if out.shape == ts.shape:
+            return out
+    except (TypeError, ValueError):
+        pass
+    return np.array([float(f(t)) for t in ts])
 
 
 def _foot_motion_of(source, r=1.0):

@@ -617,9 +617,9 @@ def compile_ahead(model, formulation):
 def warm_up_tasks(settings: "SprintStudySettings"):
     """What a sweep's idle worker compiles while the first point solves alone, in the order the
     sweep needs it: the standard model's phases (the first point's on/off), the smooth switches of
-    the Hatze-rate homotopy and the phases of the model without activation dynamics (its first
-    point).  In a sweep from scratch that worker was idle for ~45 s; each formulation compiles
-    in 7-12 s.  None where compilation is off."""
+    the Hatze-rate homotopy, the phases of the model without activation dynamics (its first
+    point), then the free-STIM bounds of both.  In a sweep from scratch that worker was idle for
+    ~45 s; each formulation compiles in 7-12 s.  None where compilation is off."""
     from ocp.compiled import enabled
 
     if not enabled():
@@ -627,6 +627,7 @@ def warm_up_tasks(settings: "SprintStudySettings"):
     kinds = [("standard", "on_off")] if "standard" in settings.models else []
     if "no_activation_dynamics" in settings.models:
         kinds += [("standard", "smooth"), ("no_activation_dynamics", "on_off")]
+    kinds += [(m, "free_bound") for m in settings.models]  # (the bounds come last in a sweep)
     return [partial(compile_ahead, m, f) for m, f in kinds]
 
 

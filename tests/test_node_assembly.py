@@ -270,6 +270,14 @@ def test_compiled_ahead_serves_other_cadences_and_hatze_rates(monkeypatch, tmp_p
     prob.warm_solver.build(prob.build_on_off(sort_events(events, P), guess=prob.reference_guess(cycles=1)))
     assert compiled.stats["compiled"] == before["compiled"]
     assert compiled.stats["loaded_from_disk"] - before["loaded_from_disk"] == stats["compiled"]
+    # the free-STIM bound: compiled ahead on one phase, built later on an optimum's phases
+    IsokineticSprint(SprintSettings(cadence_rpm=120.0)).compile_ahead("free_bound")
+    _forget_compiled_functions(monkeypatch)
+    before = dict(compiled.stats)
+    bound = prob._free_bound_problem(0.01, [(0.3 * P, 10, np.zeros(8)), (0.7 * P, 6, np.ones(8))], 500.0,
+                                     guess=prob.reference_guess(cycles=1))
+    prob.bound_solver.build(bound)
+    assert compiled.stats["compiled"] == before["compiled"] and compiled.stats["loaded_from_disk"] > before["loaded_from_disk"]
     with pytest.raises(ValueError, match="formulation"):
         prob.compile_ahead("free")
 
