@@ -327,9 +327,11 @@ def _point_settings(args, study):
 
 
 # the on/off optimum of points this process solved, for their bound and checks if they run here
-# too (finish_point): {key: (on/off power [W], problem, solution)}, the latest few
+# too (finish_point): {key: (on/off power [W], problem, solution)}, the latest ones.  A sweep's
+# second stages come last, after ~19 points per worker; a held point is ~15 MB (8 held: 166 ->
+# 269 MB), a rebuild ~1 s
 _solved_here: dict = {}
-_SOLVED_KEPT = 4
+_SOLVED_KEPT = 24
 
 
 def solve_point(args, seed=None, study: "SprintStudySettings | None" = None, checks_apart=False):
