@@ -635,7 +635,7 @@ def warm_up_tasks(settings: "SprintStudySettings"):
 
 def first_points(points):
     """The key of each model's point nearest 120 rpm: every other point of its model is continued
-    from it, and the one of the model without activation dynamics (the Hatze-rate homotopy, ~10 min)
+    from it, and the one of the model without activation dynamics (the Hatze-rate homotopy, 2-4 min)
     is the longest point of a sweep from scratch, so it starts as soon as its seed is solved."""
     nearest = {}
     for key, args in points:

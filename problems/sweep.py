@@ -10,7 +10,8 @@
 - with a ``finish``, a point can come in two stages: what its neighbours need (it seeds them at
   once) and, as a task of its own, what they do not (checks, bounds);
 - with a ``follow_up``, a solved point can ask for others to be solved again from it (another
-  local optimum found on the way), each kept only if ``accept`` says so.
+  local optimum found on the way), each kept only if ``accept`` says so;
+- with a ``warm_up``, workers the anchor leaves idle do work that saves time later (compiling).
 
 Example (dask; not a dependency of this package)::
 
@@ -107,7 +108,7 @@ def run_sweep(points, solve_point, folder, executor=None, workers=2, distance=No
     own = executor is None
     pool = executor or ProcessPoolExecutor(max_workers=workers)
     t0 = time.perf_counter()
-    running = {}  # future -> (key, stage, seed, version); stage "solve", "revisit" or "finish"
+    running = {}  # future -> (key, stage, seed, version); stage "solve", "revisit", "finish" or "warm_up"
     done = {k for k in results if k not in finishing}
     # (key, seed result) to solve again; (key, seed key, seed version) solved or queued once: a
     # revisit from the very seed a point was solved from repeats that solve (the sprint sweep of
