@@ -556,7 +556,8 @@ def follow_new_branch(key, point, results, grid):
     From a point the free-STIM route reached, its neighbours on the cadence ``grid`` (both sides);
     from a point that replaced one by following a branch, the next one away from where the branch
     started; and a point solved beside a branch it is not on, from its neighbour on that branch
-    (solved in parallel, it could not be seeded by it).  Failed neighbours are tried too."""
+    (solved in parallel, it could not be seeded by it).  Failed neighbours are tried too, and a
+    failed point asks to be solved from each solved neighbour."""
     model = point.get("model")
     grid = [float(c) for c in grid]
     hits = [i for i, c in enumerate(grid) if abs(c - float(point.get("cadence_rpm", np.nan))) < 1e-9]
@@ -582,6 +583,11 @@ def follow_new_branch(key, point, results, grid):
         s2 = _branch_start(nb) if nb.get("success") else None
         if s2 is not None and s2 != start and away(i, s2, j):
             out.append((key, dict(nb, branch_of=s2, follows_branch=True)))
+        elif not point.get("success") and nb.get("success"):
+            # a failed point from each solved neighbour (run_sweep skips the one it failed from):
+            # in a sweep from scratch the walk 220 -> 240 rpm without activation dynamics failed
+            # 0.625 rpm short while 230, solved beside it, had reached another branch
+            out.append((key, dict(nb, branch_of=s2 or k2, follows_branch=True)))
     return out
 
 

@@ -692,6 +692,12 @@ def test_the_sprint_follows_a_point_of_the_free_stim_route_back():
     assert follow_new_branch("standard_180rpm", results["standard_180rpm"], results, grid) == []
     assert [(k, s["key"]) for k, s in follow_new_branch("standard_240rpm", results["standard_240rpm"], results,
                                                           grid)] == [("standard_240rpm", "standard_230rpm")]
+    # a failed point of the first branch asks for itself from each solved neighbour (run_sweep
+    # skips the one it was solved from)
+    failed = pt(190, success=False, seeded_by="standard_180rpm")
+    asked = follow_new_branch("standard_190rpm", failed, dict(results, standard_190rpm=failed), grid)
+    assert [(k, s["key"], s["branch_of"]) for k, s in asked] == [
+        ("standard_190rpm", "standard_180rpm", "standard_180rpm"), ("standard_190rpm", "standard_200rpm", "standard_200rpm")]
     failed_route = pt(230, route=FREE_ROUTE, success=False)
     assert [(k, s["key"]) for k, s in follow_new_branch("standard_230rpm", failed_route, dict(
         results, standard_230rpm=failed_route), grid)] == [("standard_230rpm", "standard_220rpm")]
