@@ -129,6 +129,11 @@ class SprintStudySettings:
     # on a branch that ends near 215 rpm (868 W at 210 rpm); the route reached 1100 W at 220 rpm,
     # and the committed points walked down from such a point lie 1-30 % higher at 160-210 rpm
     follow_new_branches: bool = True
+    # a walked point whose on/off power exceeds its seed's by more than this fraction per rpm of
+    # the walk has jumped to another branch (branch_jump) and is followed back like a point of
+    # the free-STIM route (None: off).  Along a branch the power changes by at most ~1.2 % per
+    # rpm; in a sweep from scratch without activation dynamics 220 -> 230 rpm gained 3.6 % per rpm
+    branch_jump_per_rpm: float | None = 0.02
     # IPOPT's wall time [s] of any one solve of a point (SprintSettings.max_wall_time_s; None: no
     # cap).  A safety net, not a budget: it bounds solves whose iterations turn slow (the free-STIM
     # route's on/off solve at 240 rpm in a sweep from scratch of 2026-12-17: over 1 s an iteration,
@@ -153,6 +158,8 @@ class SprintStudySettings:
         if not (isinstance(self.rebalance_tolerance_intervals, int) and self.rebalance_tolerance_intervals >= 0):
             raise ValueError(f"rebalance_tolerance_intervals must be a whole number >= 0, got "
                              f"{self.rebalance_tolerance_intervals}.")
+        if self.branch_jump_per_rpm is not None and not self.branch_jump_per_rpm > 0:
+            raise ValueError(f"branch_jump_per_rpm must be > 0 or None, got {self.branch_jump_per_rpm}.")
         if self.solve_wall_time_s is not None and not self.solve_wall_time_s > 0:
             raise ValueError(f"solve_wall_time_s must be > 0 [s] or None, got {self.solve_wall_time_s}.")
         for name in ("cadence_step_rpm", "smooth_cadence_step_rpm", "resimulation_tolerance"):
@@ -369,6 +376,12 @@ def solve_point(args, seed=None, study: "SprintStudySettings | None" = None, che
             out.update(success=False, status=f"on/off ({route} from {seed.get('key')}): {on_off.status}",
                        time_s=time.perf_counter() - t0)
             return out
+        if route == "continued" and seed["model"] == args["model"] and not itself and not seed.get("follows_branch"):
+            jump = branch_jump(seed, args["cadence_rpm"], on_off.mean_power_legs, study.branch_jump_per_rpm)
+            if jump:
+                out["branch_jump"] = jump
+                _log(f"    {args['model']} {args['cadence_rpm']:g} rpm: {jump['power_change']:+.0%} of its seed's "
+                     f"power over {jump['cadence_change_rpm']:g} rpm, another branch (followed back)")
     else:
         out["route"] = "cold start"
         lo, hi = COLD_START_RPM
@@ -544,11 +557,27 @@ def run_study(settings: SprintStudySettings, out="results/van_soest", executor=N
 
 def _branch_start(point):
     """The key of the point a point's branch was followed from: itself if the free-STIM route
-    reached it, else ``branch_of`` (replaced from that branch) or ``on_branch`` (continued from a
-    point of it, as the seed was when it seeded); None for the sweep's first branch."""
+    reached it or its walk jumped branches (``branch_jump``), else ``branch_of`` (replaced from that
+    branch) or ``on_branch`` (continued from a point of it, as the seed was when it seeded); None
+    for the sweep's first branch."""
     if point.get("branch_of"):
         return point["branch_of"]
-    return point.get("key") if point.get("route") == FREE_ROUTE else point.get("on_branch")
+    if point.get("route") == FREE_ROUTE or point.get("branch_jump"):
+        return point.get("key")
+    return point.get("on_branch")
+
+
+def branch_jump(seed, cadence_rpm, power_W, per_rpm):
+    """A record of the jump if a walk from ``seed`` (a solved point of the same model) to
+    ``cadence_rpm`` reached more power than the seed's by more than ``per_rpm`` per rpm of the walk
+    (None: off), else None.  Along a branch the power changes by at most ~1.2 % per rpm (60 -> 70
+    rpm, both models); a walk that landed on another branch can gain far more (without activation
+    dynamics 220 -> 230 rpm: 1405 -> 1914 W), and its neighbours may be better there too."""
+    d = abs(float(cadence_rpm) - float(seed["cadence_rpm"]))
+    change = power_W / seed["on_off_power_W"] - 1.0
+    if per_rpm is None or d <= 0 or change <= per_rpm * d:
+        return None
+    return {"from": seed.get("key"), "power_change": change, "cadence_change_rpm": d, "threshold_per_rpm": per_rpm}
 
 
 def follow_new_branch(key, point, results, grid):

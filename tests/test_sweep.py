@@ -698,6 +698,19 @@ def test_the_sprint_follows_a_point_of_the_free_stim_route_back():
     asked = follow_new_branch("standard_190rpm", failed, dict(results, standard_190rpm=failed), grid)
     assert [(k, s["key"], s["branch_of"]) for k, s in asked] == [
         ("standard_190rpm", "standard_180rpm", "standard_180rpm"), ("standard_190rpm", "standard_200rpm", "standard_200rpm")]
+    # a walk that jumped to another branch (more power than its seed by far) is followed back too
+    from problems.sprint_study import branch_jump
+    seed = pt(210, power=868.0)
+    assert branch_jump(seed, 220.0, 868.0 * 1.1, 0.02) is None  # +1 %/rpm: a branch's slope
+    assert branch_jump(seed, 220.0, 868.0 * 0.7, 0.02) is None  # less power: nothing to follow
+    jump = branch_jump(seed, 220.0, 868.0 * 1.3, 0.02)
+    assert jump["from"] == "standard_210rpm" and jump["power_change"] == pytest.approx(0.3)
+    assert branch_jump(seed, 220.0, 868.0 * 1.3, None) is None
+    jumped = pt(220, seeded_by="standard_210rpm", power=1128.4, branch_jump=jump)
+    around = {p["key"]: p for p in (seed, jumped, pt(230, seeded_by="standard_220rpm", power=700.0))}
+    asked = follow_new_branch("standard_220rpm", jumped, around, grid)
+    assert sorted(k for k, _ in asked) == ["standard_210rpm", "standard_230rpm"]
+    assert all(s["branch_of"] == "standard_220rpm" for _, s in asked)
     failed_route = pt(230, route=FREE_ROUTE, success=False)
     assert [(k, s["key"]) for k, s in follow_new_branch("standard_230rpm", failed_route, dict(
         results, standard_230rpm=failed_route), grid)] == [("standard_230rpm", "standard_220rpm")]
