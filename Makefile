@@ -47,7 +47,7 @@ benchmark-sprint: $(STAMP)
 	$(BIN)/python benchmarks/sprint_120.py
 
 # the power-cadence sweep from scratch, both models, timed point by point, with a cold start at
-# every standard cadence as the baseline (about 35 min: 13 of sweep, ~20 of baseline)
+# every standard cadence as the baseline (about 24 min: 12 of sweep, 12 of baseline)
 benchmark-sweep: $(STAMP)
 	$(BIN)/python benchmarks/sprint_sweep.py
 

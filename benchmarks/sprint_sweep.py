@@ -16,7 +16,7 @@ with an empty cache of compiled node functions (ocp.compiled), so it pays for co
 baseline, after it, finds them compiled.
 
 Writes results/benchmarks/sprint_sweep.json and .png.  Run: .venv/bin/python benchmarks/sprint_sweep.py
-(about 35 min on 2 cores: 13 min of sweep and ~20 min of baseline, 2026-12-17).
+(about 24 min on 2 cores: 12 min of sweep and 12 min of baseline, 2026-12-17).
 """
 from __future__ import annotations
 
@@ -55,6 +55,18 @@ def parts_of(point):
     parts["failed_steps"] = len(failed)
     parts["failed_steps_s"] = sum(float(st.get("build_and_solve_time_s") or 0.0) for st in failed)
     return parts
+
+
+def _commit():
+    """The git commit measured (with '+changes' if the tree differs from it), or None."""
+    import subprocess
+
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True)
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], capture_output=True, text=True)
+    except (OSError, subprocess.CalledProcessError):
+        return None
+    return head.stdout.strip() + ("+changes" if dirty.stdout.strip() else "")
 
 
 def row_of(point, key):
@@ -136,7 +148,7 @@ def plot(result, path):
     s = result["sweep"]
     unfinished = f" ({len(s['unfinished'])} point stopped unfinished: at least)" if s.get("unfinished") else ""
     fig.suptitle(f"sprint sweep from scratch, {s['points']} points on {result['workers']} workers{unfinished}: "
-                 f"{s['wall_s'] / 60:.1f} min "
+                 f"{s['wall_s'] / 60:.1f} min, {s['solved']}/{s['points']} solved "
                  f"(target {TARGET_S / 60:.0f} min)" + (f"; cold start at every standard cadence: "
                                                          f"{result['baseline']['wall_s'] / 60:.1f} min, "
                                                          f"{result['baseline']['solved']}/{result['baseline']['points']} solved"
@@ -177,7 +189,7 @@ def main(argv=None):
     try:
         wall, rows = sweep(cadences, models, args.workers, work / "sweep", log)
         result = {"machine": {"python": platform.python_version(), "platform": platform.platform()},
-                  "date": time.strftime("%Y-%m-%d"), "workers": args.workers, "target_s": TARGET_S,
+                  "date": time.strftime("%Y-%m-%d"), "code": _commit(), "workers": args.workers, "target_s": TARGET_S,
                   "compile_cache": "reused" if args.warm_compile_cache else "empty at the start of the sweep",
                   "sweep": {"cadences_rpm": cadences, "models": models, "points": len(rows),
                             "solved": sum(r["success"] for r in rows), "wall_s": wall,
