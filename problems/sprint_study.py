@@ -24,8 +24,8 @@ import pandas as pd
 
 from ocp.compiled import remember
 
-from .sprint import (COLD_START_RPM, IsokineticSprint, SprintSettings, StoredOnOff, continue_free, continue_on_off,
-                     continue_to_no_activation, is_smooth)
+from .sprint import (COLD_START_RPM, ForwardSimulationError, IsokineticSprint, SprintSettings, StoredOnOff,
+                     continue_free, continue_on_off, continue_to_no_activation, is_smooth)
 from .sweep import load_point, run_sweep, write_point
 
 MODELS = {"standard": True, "no_activation_dynamics": False}  # name -> activation dynamics on?
@@ -415,6 +415,10 @@ def solve_point(args, seed=None, study: "SprintStudySettings | None" = None, che
     out.update({"success": True, "status": on_off.status, "on_off_power_W": on_off.mean_power_legs,
                 "on_off_seed": StoredOnOff.of(on_off).to_dict(), "on_off_solve_s": on_off.solve_time,
                 "muscles": list(prob.model.names)})
+    if seed is not None and seed.get("follows_branch"):
+        # a revisit from another branch is re-simulated at once (~1 s): accept_branch keeps the
+        # stored point where the exact model leaves the new cycle
+        _resimulated(out, on_off, settings)
     if checks_apart and not is_smooth(on_off):  # (a smooth optimum is not rebuilt from its seed)
         out.update(finished=False, time_s=time.perf_counter() - t0,
                    progress=f"on/off {out['on_off_power_W']:.0f} W, {time.perf_counter() - t0:.0f} s (bound and "
@@ -448,6 +452,20 @@ def finish_point(args, point, study: "SprintStudySettings | None" = None):
     return _bound_and_checks(out, prob, on_off, settings, study, (point.get("time_s") or 0.0) + time.perf_counter() - t0)
 
 
+def _resimulated(out, on_off, settings):
+    """``out`` with the re-simulated on/off power [W, all legs] (SPEC 5), or None and the reason
+    (``resimulation_failed``) where the exact model under the optimal angles leaves the cycle (an
+    open-loop unstable orbit: in a sweep from scratch, the branch without activation dynamics
+    followed back to 60-110 rpm).  Such a point stays solved but does not count for the optimal
+    cadence; before, it failed after its solve."""
+    try:
+        out["resimulated_on_off_power_W"] = settings.legs * on_off.resimulate()
+    except ForwardSimulationError as exc:
+        out["resimulated_on_off_power_W"] = None
+        out["resimulation_failed"] = str(exc)
+    return out
+
+
 def _bound_and_checks(out, prob, on_off, settings, study, time_so_far):
     """``out`` (a solved point) with its free-STIM bound, re-simulation, energy balance,
     trajectories and switch prices; ``time_so_far`` [s]: of the point until now."""
@@ -467,10 +485,11 @@ def _bound_and_checks(out, prob, on_off, settings, study, time_so_far):
     t_part = time.perf_counter()
     tr = on_off.trajectory(361)
     s = (tr.time_s.to_numpy() - tr.time_s.iloc[0]) / prob.period
-    resim = on_off.resimulate()
+    if "resimulated_on_off_power_W" not in out:
+        _resimulated(out, on_off, settings)
     balance = on_off.energy_balance()
     out.update({
-        "resimulated_on_off_power_W": settings.legs * resim, "energy_balance": balance,
+        "energy_balance": balance,
         "on_off_deg": on_off.on_off_angles(),
         "trajectory": {"crank_deg": tr.crank_deg.round(3).tolist(), "s": s.tolist(),
                        "tangential_force_N": tr.tangential_force_N.tolist(), "radial_force_N": tr.radial_force_N.tolist(),
@@ -624,12 +643,15 @@ def accept_branch(new, old, seed):
     """``run_sweep``'s accept for :func:`follow_new_branch` (its seeds name their branch's start in
     ``branch_of``): the point solved from the other branch
     replaces ``old`` where it solved and its on/off power is higher (both NLP optima of the same
-    problem; the re-simulation check follows as for every point), with the replaced one kept in
-    short under ``other_branch``."""
+    problem; the re-simulation check follows as for every point), unless the exact model leaves
+    its cycle (``resimulation_failed``, re-simulated at once for a revisit) where ``old``'s did not,
+    with the replaced one kept in short under ``other_branch``."""
     if not new.get("success"):
         return None
     if old and old.get("success") and not new["on_off_power_W"] > old["on_off_power_W"] * (1.0 + 1e-9):
         return None
+    if old and old.get("success") and new.get("resimulation_failed") and not old.get("resimulation_failed"):
+        return None  # the exact model leaves the new cycle: the branch is not followed past it
     out = dict(new, branch_of=seed["branch_of"])
     if old and old.get("success"):
         out["other_branch"] = _replaced_summary(old)
@@ -862,8 +884,9 @@ def write_outputs(results, settings, out: Path, wall_time):
     summary = {"wall_time_s": wall_time, "settings": asdict(settings), "models": {},
                "failed_points": [k for k, r in results.items() if r is not None and not r.get("success")],
                "power_reported_for": "two legs (single-leg model doubled, as van Soest & Casius)",
+               # (None: the re-simulation itself failed, resimulation_failed in the point)
                "points_failing_resimulation": {
-                   point_key(r.model, r.cadence_rpm): float(r.resimulation_error)
+                   point_key(r.model, r.cadence_rpm): None if pd.isna(r.resimulation_error) else float(r.resimulation_error)
                    for r in table[table.success & ~table.resimulation_ok].itertuples()},
                "resimulation_tolerance": settings.resimulation_tolerance}
     from .van_soest_casius import build_model

@@ -832,6 +832,57 @@ def test_the_bound_and_checks_apart_give_what_one_stage_gives():
     assert done["free_power_W"] >= done["on_off_power_W"]
 
 
+def test_a_failed_re_simulation_leaves_the_point_solved_but_not_trusted(monkeypatch, tmp_path):
+    """Where the exact model under the optimal angles leaves the cycle (ForwardSimulationError),
+    the point keeps its optimum, bound and checks, records why, and does not count for the optimal
+    cadence (resimulation_ok False); before, the whole point failed after its solve."""
+    from pathlib import Path
+
+    import pandas as pd
+
+    from problems import sprint, sprint_study
+
+    stored = json.loads((Path(__file__).parent.parent / "results" / "van_soest" / "points"
+                         / "standard_130rpm.json").read_text())
+    study = sprint_study.SprintStudySettings(cadences_rpm=(130.0,), models=("standard",))
+    args = sprint_study.point_args(study, "standard", 130.0)
+    half = sprint_study.solve_point(args, seed=stored, study=study, checks_apart=True)
+
+    def leaves_the_cycle(self):
+        raise sprint.ForwardSimulationError(0.29, "Required step size is less than spacing between numbers.")
+
+    monkeypatch.setattr(sprint.SprintSolution, "resimulate", leaves_the_cycle)
+    done = sprint_study.finish_point(args, half, study=study)
+    assert done["success"] and done["resimulated_on_off_power_W"] is None
+    assert "stopped at t = 0.2900 s" in done["resimulation_failed"]
+    assert done["free_power_W"] >= done["on_off_power_W"] and done["energy_balance"]
+    summary = sprint_study.write_outputs({"standard_130rpm": dict(done, key="standard_130rpm")}, study, tmp_path, 1.0)
+    row = pd.read_csv(tmp_path / "power_cadence.csv").iloc[0]
+    assert row.success and not row.resimulation_ok
+    assert summary["points_failing_resimulation"] == {"standard_130rpm": None}
+    assert summary["models"]["standard"]["optimal_cadence_rpm"] is None
+
+
+def test_a_revisit_is_re_simulated_in_its_first_stage():
+    """A point solved again from another branch (seed marked follows_branch) carries its
+    re-simulation in its first stage, for accept_branch; its second stage keeps it."""
+    from pathlib import Path
+
+    from problems import sprint_study
+
+    stored = json.loads((Path(__file__).parent.parent / "results" / "van_soest" / "points"
+                         / "standard_130rpm.json").read_text())
+    study = sprint_study.SprintStudySettings(cadences_rpm=(130.0,), models=("standard",))
+    args = sprint_study.point_args(study, "standard", 130.0)
+    half = sprint_study.solve_point(args, seed=dict(stored, follows_branch=True), study=study, checks_apart=True)
+    assert half["finished"] is False and "resimulation_failed" not in half
+    assert half["resimulated_on_off_power_W"] == pytest.approx(half["on_off_power_W"], rel=5e-3)
+    plain = sprint_study.solve_point(args, seed=stored, study=study, checks_apart=True)
+    assert "resimulated_on_off_power_W" not in plain
+    done = sprint_study.finish_point(args, half, study=study)
+    assert done["resimulated_on_off_power_W"] == half["resimulated_on_off_power_W"]
+
+
 def test_a_point_solved_again_from_another_branch_does_not_take_the_free_stim_route(monkeypatch):
     """A revisit (seed marked follows_branch by follow_new_branch) whose walk fails ends there:
     the branch is not followed further (the free-STIM route, 100-250 s, is for the sweep's own

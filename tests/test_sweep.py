@@ -687,6 +687,12 @@ def test_the_sprint_follows_a_point_of_the_free_stim_route_back():
     assert accept_branch(dict(results["standard_200rpm"], on_off_power_W=899.0), results["standard_200rpm"],
                          asked[0][1]) is None
     assert accept_branch({"success": False}, results["standard_200rpm"], asked[0][1]) is None
+    # more power, but the exact model leaves its cycle (re-simulation failed) where the stored one's
+    # did not: kept; against a stored point that failed it too, or a failed point, it replaces
+    unstable = dict(results["standard_200rpm"], on_off_power_W=1200.0, resimulation_failed="stopped at t = 0.3 s")
+    assert accept_branch(unstable, results["standard_200rpm"], asked[0][1]) is None
+    assert accept_branch(unstable, dict(results["standard_200rpm"], resimulation_failed="x"), asked[0][1]) is not None
+    assert accept_branch(unstable, {"success": False}, asked[0][1]) is not None
     # a point of the old branch that no new branch touches asks for nothing; a failed point on a
     # branch's edge asks to be solved again from it (a failed route point too), and leads nowhere
     assert follow_new_branch("standard_180rpm", results["standard_180rpm"], results, grid) == []
