@@ -486,18 +486,19 @@ class IsokineticSprint:
         # collapsed phases have nothing to control
         kept = [k for k, ps in enumerate(sol.phases) if ps.duration > 1e-9 * P]
         ocp = self._free_bound_problem(sol.start_time, [(sol.phases[k].duration, sol.phases[k].phase.intervals,
-                                                         patterns[k]) for k in kept], on_off.mean_power)
+                                                         patterns[k]) for k in kept], on_off.mean_power,
+                                       names=[f"p{k}" for k in kept])
         ocp.sprint_kept_phases = kept
         return ocp
 
-    def _free_bound_problem(self, start_time, phases, power_floor, guess=None):
+    def _free_bound_problem(self, start_time, phases, power_floor, guess=None, names=None):
         """Free STIM on fixed phases [(duration [s], intervals, STIM guess)] from ``start_time``, its
-        mean power (one leg) at least ``power_floor`` [W]."""
+        mean power (one leg) at least ``power_floor`` [W]; ``names`` of the phases (default p0, p1...)."""
         P = self.period
         ocp = OptimalControlProblem(f"sprint_free_bound_{self.settings.cadence_rpm:g}rpm", start_time=start_time)
         total = 0
         for k, (duration, intervals, pattern) in enumerate(phases):
-            ph = ocp.add_phase(duration, intervals, self.settings.scheme, name=f"p{k}")
+            ph = ocp.add_phase(duration, intervals, self.settings.scheme, name=names[k] if names else f"p{k}")
             stim = ph.control("stim", 0.0, 1.0, size=self.n, piecewise_constant=True, guess=np.asarray(pattern))
             total = total + ph.integral(self._declare(ph, stim, guess))
         ocp.periodic()
@@ -596,20 +597,32 @@ class IsokineticSprint:
         lopt = mus.optimal_fiber_length
         pedal, lengths = self.model.leg.bike.pedal, self.model.mtc_lengths
         hatze = mus.activation_dynamics
-        given = foot is not None
-        if not given:
+        if foot is None:  # the reference profile: the cold chain starts here, kept as it was bit for bit
             foot = self._reference_foot()[0]
 
-            def lmt_at(t):
-                return np.array(lengths(np.append(pedal(self.omega * t), foot(t)))).ravel()
+            def rhs(t, x):
+                lce_m, gr = x[:n], x[n:]
+                g_eff = gr if self.settings.activation_dynamics else stim_of(t)
+                lmt = np.array(lengths(np.append(pedal(self.omega * t), foot(t)))).ravel()
+                qa = hatze.active_state(hatze.c * g_eff, lce_m / lopt)
+                f_ce = mus.see_force(lmt - lce_m) - mus.pee_force(lce_m)
+                vce = mus.ce_velocity(qa, lce_m / lopt, f_ce, linear_tails=self.linear_tails) * lopt
+                dg = hatze.m * (stim_of(t) - gr) if self.settings.activation_dynamics else 0 * gr
+                return np.concatenate([vce, dg])
+
+            def segment_rhs(stim):
+                return rhs
         else:
             # a solution's foot motion: its MTC lengths sampled every 0.1 deg of crank angle and
-            # interpolated (error ~2e-8 m); per step of the integrator the solution's polynomials
-            # and the length function took 5 of every 11 s of each Hatze-rate step's guess
+            # interpolated (error ~2e-8 m), the muscles' equations as one CasADi Function with STIM
+            # constant over each segment between switches; per step of the integrator the
+            # solution's polynomials, the length function and the numpy forms had taken 5.1 s of
+            # each Hatze-rate step's guess (1.8 s now)
             G = 3600
             grid = np.linspace(0.0, P, G + 1)
             q = np.vstack([pedal(self.omega * grid), _on_grid(foot[0], grid)])
             table = np.array(lengths(q))  # (muscles, G + 1): a CasADi Function maps over the columns
+            F = self._driven_muscles_rhs()
 
             def lmt_at(t):
                 s = np.mod(t, P) / P * G
@@ -617,27 +630,8 @@ class IsokineticSprint:
                 w = s - i
                 return table[:, i] * (1.0 - w) + table[:, i + 1] * w
 
-        def rhs(t, x):
-            lce_m, gr = x[:n], x[n:]
-            g_eff = gr if self.settings.activation_dynamics else stim_of(t)
-            lmt = lmt_at(t)
-            qa = hatze.active_state(hatze.c * g_eff, lce_m / lopt)
-            f_ce = mus.see_force(lmt - lce_m) - mus.pee_force(lce_m)
-            vce = mus.ce_velocity(qa, lce_m / lopt, f_ce, linear_tails=self.linear_tails) * lopt
-            dg = hatze.m * (stim_of(t) - gr) if self.settings.activation_dynamics else 0 * gr
-            return np.concatenate([vce, dg])
-
-        if given:
-            # the same equations as one CasADi Function, STIM constant over each segment between
-            # switches: ~3x cheaper per call than the muscle library's numpy forms (the reference
-            # path above stays as it is: the cold chain starts from it, bit for bit)
-            F = self._driven_muscles_rhs()
-
             def segment_rhs(stim):
                 return lambda t, x: np.array(F(x, stim, lmt_at(t))).ravel()
-        else:
-            def segment_rhs(stim):
-                return rhs
 
         edges = _switch_edges(on, P)
         x = np.concatenate([lopt * 1.0, np.full(n, 0.1)])
