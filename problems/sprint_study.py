@@ -650,12 +650,19 @@ def accept_branch(new, old, seed):
         return None
     if old and old.get("success") and not new["on_off_power_W"] > old["on_off_power_W"] * (1.0 + 1e-9):
         return None
-    if old and old.get("success") and new.get("resimulation_failed") and not old.get("resimulation_failed"):
-        return None  # the exact model leaves the new cycle: the branch is not followed past it
+    if old and old.get("success") and _leaves_its_cycle(new, old):
+        return None  # the branch is not followed past it
     out = dict(new, branch_of=seed["branch_of"])
     if old and old.get("success"):
         out["other_branch"] = _replaced_summary(old)
     return out
+
+
+def _leaves_its_cycle(new, old):
+    """Whether the exact model leaves ``new``'s cycle (its re-simulation stopped) and not the
+    solved ``old``'s: then ``new`` does not replace ``old``, whatever its power (accept_branch and
+    follow_branch; an untrusted point must not displace a trusted one of the same cadence)."""
+    return bool(new.get("resimulation_failed")) and not old.get("resimulation_failed")
 
 
 def _replaced_summary(point):
@@ -745,7 +752,8 @@ def follow_branch(settings: SprintStudySettings, start_key, out="results/van_soe
             r = solve_point(args, seed=seed, study=settings)
             r["key"] = key
             better = r.get("success") and (not (stored and stored.get("success"))
-                                           or _exact_power(r) > _exact_power(stored))
+                                           or (_exact_power(r) > _exact_power(stored)
+                                               and not _leaves_its_cycle(r, stored)))
             log(f"  branch of {start_key} at {c:g} rpm: "
                 + (f"{_exact_power(r):.1f} W re-simulated" if r.get("success") else r.get("status", "failed"))
                 + (f" against the stored {_exact_power(stored):.1f} W" if stored and stored.get("success") else "")

@@ -339,6 +339,11 @@ def test_a_branch_walk_replaces_points_only_where_it_gives_more_power(tmp_path, 
     assert walked == [(140.0, 130.0)]
     with pytest.raises(ValueError, match="standard_160rpm"):
         sprint_study.follow_branch(settings, "standard_160rpm", tmp_path)
+    # more power, but its re-simulation stopped (the exact model leaves its cycle): not a replacement
+    monkeypatch.setattr(sprint_study, "solve_point", lambda args, seed=None, study=None: dict(
+        point(args["cadence_rpm"], 500.0), resimulated_on_off_power_W=None, resimulation_failed="stopped at t = 0.3 s"))
+    assert sprint_study.follow_branch(settings, "standard_130rpm", tmp_path, log=lambda *a: None) == []
+    assert load_point(tmp_path / "points", "standard_140rpm")["on_off_power_W"] == 150.0
 
 
 def test_the_study_solves_a_point_of_another_formulation_again_from_itself(tmp_path, monkeypatch):
