@@ -51,7 +51,8 @@ def parts_of(point):
     parts[route] = float(timing.get("on_off", point.get("time_s") or 0.0))
     parts.update(rebalance_s=float(timing.get("rebalance", 0.0)), bound_s=float(timing.get("bound", 0.0)),
                  checks_s=float(timing.get("checks", 0.0)) + float(timing.get("rebuild", 0.0)))
-    failed = [st for st in point.get("continuation") or [] if st.get("hatze_m") is None and not st.get("success")]
+    failed = [st for st in point.get("continuation") or []
+              if st.get("hatze_m") is None and "from_active_state" not in st and not st.get("success")]
     parts["failed_steps"] = len(failed)
     parts["failed_steps_s"] = sum(float(st.get("build_and_solve_time_s") or 0.0) for st in failed)
     return parts

@@ -111,3 +111,35 @@ class HatzeActivation:
         rho = self.eta * (self.k - 1) / (self.k / lce_rel - 1)
         x = (rho * gamma) ** self.nu
         return (self.q0 + x) / (1 + x)
+
+    # Without activation dynamics (gamma = c STIM) q is a steep sigmoid of STIM: at optimal fibre
+    # length q = 0.5 at STIM 0.14 and q > 0.96 above STIM 0.4, and dq/dSTIM = 0 at STIM = 0.  A
+    # free-STIM optimum is then flat in STIM where it is on and has no gradient where it is off.
+    # The drive u = (q(STIM, l_opt) - q0) / (1 - q0), the active state STIM gives at optimal fibre
+    # length rescaled to [0, u_max], is the same control (one-to-one with STIM) in which q is linear
+    # at l_opt and a mild Moebius map elsewhere.
+    def max_drive(self):
+        """u_max, the drive of STIM = 1 (just below 1)."""
+        a = (self.eta * self.c) ** self.nu
+        return a / (1 + a)
+
+    def drive_of_stim(self, stim):
+        """u of STIM in [0, 1] without activation dynamics (gamma = c STIM)."""
+        x = (self.eta * self.c * stim) ** self.nu
+        return x / (1 + x)
+
+    def stim_of_drive(self, drive):
+        """STIM of u in [0, u_max] (the inverse of :meth:`drive_of_stim`)."""
+        return (m.maximum(drive, 0.0) / (1 - drive)) ** (1.0 / self.nu) / (self.eta * self.c)
+
+    def active_state_of_drive(self, drive, lce_rel):
+        """q of the drive u at relative fibre length: as :meth:`active_state` of c STIM, smooth in u
+        (no root of u on the way)."""
+        r = ((self.k - 1) / (self.k / lce_rel - 1)) ** self.nu  # (rho(l_CE) / rho(l_opt))^nu
+        return (self.q0 * (1 - drive) + r * drive) / ((1 - drive) + r * drive)
+
+    def drive_of_active_state(self, q, lce_rel):
+        """The drive that gives active state q in [q0, 1) at relative fibre length (the inverse of
+        :meth:`active_state_of_drive` in u); above u_max where q exceeds what STIM = 1 gives."""
+        r = ((self.k - 1) / (self.k / lce_rel - 1)) ** self.nu
+        return (q - self.q0) / (q - self.q0 + r * (1 - q))

@@ -257,6 +257,11 @@ class IsokineticSprint:
         qa = hatze.active_state(hatze.c * g, lce)
         line = self.linear_tails
         ce_pe = mus.ce_force(qa, lce, v, smooth=True, linear_tails=line) + mus.pee_force(lce * lopt, smooth=True)
+        # free STIM without activation dynamics: the drive u (HatzeActivation.active_state_of_drive)
+        # in the place of gamma/c
+        q_drive = hatze.active_state_of_drive(g, lce)
+        ce_pe_drive = (mus.ce_force(q_drive, lce, v, smooth=True, linear_tails=line)
+                       + mus.pee_force(lce * lopt, smooth=True))
         lmt_dot = ca.mtimes(k["Jl"], qd)
         passive_power = ca.dot(leg.passive_moments(q, qd), leg.joint_velocities(q, qd))
         E = leg.energy(q, qd)[0]
@@ -272,6 +277,8 @@ class IsokineticSprint:
                                                  names + ["reserve", "crank_speed"], ["alpha"]),
             "nlp_equilibrium": ca.Function("equilibrium", inputs + [om], [ce_pe - k_nlp["see"]],
                                            names + ["crank_speed"], ["residual"]),
+            "nlp_equilibrium_drive": ca.Function("equilibrium_drive", inputs + [om], [ce_pe_drive - k_nlp["see"]],
+                                                 names[:-1] + ["drive", "crank_speed"], ["residual"]),
             "nlp_crank_power": ca.Function("crank_power", inputs + [om], [k_nlp["crank_power"]],
                                            names + ["crank_speed"], ["P"]),
             "nlp_reach": ca.Function("reach", [t, phi, om], [leg.hip_ankle_distance(k_nlp["q"]) / L]),
@@ -305,9 +312,10 @@ class IsokineticSprint:
         return F
 
     # ------------------------------------------------------------------ problem pieces
-    def _declare(self, ph, stim, guess=None, reserve=None):
+    def _declare(self, ph, stim, guess=None, reserve=None, drive=False):
         """Variables, dynamics and constraints of one phase; returns its crank-power integrand.
-        ``reserve``: a reserve moment [N m] on the foot angle (continuation stage only)."""
+        ``reserve``: a reserve moment [N m] on the foot angle (continuation stage only).  ``drive``:
+        ``stim`` is the drive u of the model without activation dynamics (:meth:`_stim_control`)."""
         s, n, F = self.settings, self.n, self._functions
         guess = guess or {}
         phi = ph.state("foot_angle", math.radians(60), math.radians(250), guess=guess.get("foot_angle"))
@@ -333,7 +341,7 @@ class IsokineticSprint:
         args = (ph.time, phi, w, lce, v, g)
         ph.dynamics([(phi, w), (w, F["nlp_foot_acceleration"](*args, 0.0 if reserve is None else reserve, om)),
                      (lce, v)])
-        ph.path_constraint(F["nlp_equilibrium"](*args, om))
+        ph.path_constraint(F["nlp_equilibrium_drive" if drive else "nlp_equilibrium"](*args, om))
         # knee never straighter than ~20 deg: near full extension the inverse kinematics' derivatives
         # blow up (d acos/dx at x -> 1) and IPOPT's steps with them
         ph.path_constraint(F["nlp_reach"](ph.time, phi, om), lower=0.3, upper=s.max_reach)
@@ -347,21 +355,39 @@ class IsokineticSprint:
         tag = "_reserve" if reserve_weight else ""
         ocp = OptimalControlProblem(f"sprint_free{tag}_{self.settings.cadence_rpm:g}rpm")
         ph = ocp.add_phase(P, intervals or self.settings.intervals, self.settings.scheme, name="cycle")
-        stim = ph.control("stim", 0.0, 1.0, size=self.n, piecewise_constant=True,
-                          guess=(guess or {}).get("stim", 0.5))
+        stim, drive = self._stim_control(ph, guess or {}, 0.5)
         reserve = (ph.control("foot_reserve", -RESERVE_BOUND_NM, RESERVE_BOUND_NM, scale=10.0,
                               guess=(guess or {}).get("foot_reserve", 0.0)) if reserve_weight else None)
-        power = self._declare(ph, stim, guess, reserve)
+        power = self._declare(ph, stim, guess, reserve, drive=drive)
         ocp.periodic()
         if reserve_weight:
             ocp.reserve_cost = reserve_weight * ph.integral(reserve ** 2) / P
-        # a tiny quadratic STIM cost makes the Hessian definite in STIM (the bang-bang optimum has
-        # singular arcs otherwise); its share of the objective is reported by the solution
+        # a tiny quadratic STIM (or drive) cost makes the Hessian definite in it (the bang-bang
+        # optimum has singular arcs otherwise); its share of the objective is reported by the solution
         reg = self.settings.stim_regularisation * ph.integral(ca.sumsqr(stim)) / P
         ocp.sprint_power = ph.integral(power) / P
         cost = reg + (ocp.reserve_cost if reserve_weight else 0)
         ocp.maximize(ocp.sprint_power - cost * self.settings.power_scale_W, scale=self.settings.power_scale_W)
         return ocp
+
+    def _stim_control(self, ph, guess, default):
+        """(control, is_drive) of a free-STIM phase: STIM in [0, 1], or for the model without
+        activation dynamics the drive u in [0, u_max] (HatzeActivation.drive_of_stim: the same
+        control, one-to-one, in which q is not flat; guess["stim"] mapped, or guess["drive"]).  At
+        170 rpm the bound from the on/off optimum ran out of 600 iterations in STIM and converged
+        in 482 (8 s) in u, 0.44 % above the on/off power; free STIM from the reference guess at 120
+        rpm, which had failed, converged in 624 + 290 iterations."""
+        g = guess.get("stim", default)
+        if self.settings.activation_dynamics:
+            return ph.control("stim", 0.0, 1.0, size=self.n, piecewise_constant=True, guess=g), False
+        hatze = self.model.muscles.activation_dynamics
+        if "drive" in guess:
+            u = guess["drive"]
+        elif callable(g):
+            u = (lambda f: lambda t: hatze.drive_of_stim(np.clip(np.asarray(f(t), float), 0.0, 1.0)))(g)
+        else:
+            u = hatze.drive_of_stim(np.clip(np.asarray(g, float), 0.0, 1.0))
+        return ph.control("drive", 0.0, hatze.max_drive(), size=self.n, piecewise_constant=True, guess=u), True
 
     def build_on_off(self, events, guess=None, intervals=None, layout=None, frozen=()):
         """``events``: list of (time [s], muscle index, +1 on / -1 off), sorted, within one period
@@ -499,8 +525,8 @@ class IsokineticSprint:
         total = 0
         for k, (duration, intervals, pattern) in enumerate(phases):
             ph = ocp.add_phase(duration, intervals, self.settings.scheme, name=names[k] if names else f"p{k}")
-            stim = ph.control("stim", 0.0, 1.0, size=self.n, piecewise_constant=True, guess=np.asarray(pattern))
-            total = total + ph.integral(self._declare(ph, stim, guess))
+            stim, drive = self._stim_control(ph, {"stim": np.asarray(pattern, float)}, 0.5)
+            total = total + ph.integral(self._declare(ph, stim, guess, drive=drive))
         ocp.periodic()
         ocp.sprint_power = total / P
         # no worse than its start: from the on/off optimum (feasible here) IPOPT's barrier path
@@ -824,19 +850,21 @@ class IsokineticSprint:
         return IsokineticSprint(replace(self.settings, activation_dynamics=True), model)
 
     def compile_ahead(self, formulation="on_off"):
-        """Build, not solve, a small problem of ``formulation`` ("on_off": phases, "smooth", or the
-        "free_bound" of phases) for this model and compile its node functions into the disk cache
+        """Build, not solve, a small problem of ``formulation`` ("on_off": phases, "smooth", "free"
+        STIM on a uniform mesh, or the "free_bound" of phases) for this model and compile its node functions into the disk cache
         of :mod:`ocp.compiled`; any process that builds that formulation later (any cadence, mesh
         or Hatze rate) loads them instead of compiling (7-12 s a formulation with an empty cache).
         A sweep's idle worker does this while the first point solves alone.  Returns
         ``ocp.compiled.stats``."""
         from ocp import compiled as compiled_functions
 
-        if formulation not in ("on_off", "smooth", "free_bound"):
-            raise ValueError(f"formulation must be 'on_off', 'smooth' or 'free_bound', got {formulation!r}.")
+        if formulation not in ("on_off", "smooth", "free", "free_bound"):
+            raise ValueError(f"formulation must be 'on_off', 'smooth', 'free' or 'free_bound', got {formulation!r}.")
         P, guess = self.period, self.reference_guess(cycles=1)
         if formulation == "smooth":
             ocp = self.build_smooth_on_off(GUESS_PATTERN_DEG, intervals=4, guess=guess)
+        elif formulation == "free":
+            ocp = self.build_free(guess=guess, intervals=4)
         elif formulation == "free_bound":
             ocp = self._free_bound_problem(0.0, [(P, 4, np.full(self.n, 0.5))], 0.0, guess=guess)
         else:
@@ -863,10 +891,63 @@ class IsokineticSprint:
         if not sol.success:
             return sol
         stages.append(dict(sol.summary(), hatze_m=prob.model.muscles.activation_dynamics.m))
-        out = self._solve("free", self.build_free(intervals=intervals), guess=sol.solution,
-                          solver=self.seeded_free_solver)
+        # (the drive of this model guessed from the last step's STIM; the states from its nodes)
+        out = self._solve("free", self.build_free(intervals=intervals, guess={"stim": _held_stim(sol)}),
+                          guess=sol.solution, solver=self.seeded_free_solver)
         out.stages = stages
         return out
+
+    def solve_on_off_by_active_state(self, source):
+        """On/off of this model without activation dynamics from an on/off optimum of the standard
+        model at the same cadence (``source``: SprintSolution or StoredOnOff), by free STIM: the
+        source's active state q(t) is a STIM pattern of this model too (q in [q0, q(STIM = 1)] at
+        each fibre length; through the drive, HatzeActivation.drive_of_active_state), so the
+        source's cycle is, up to q held over each interval, a feasible free-STIM cycle of this
+        model with the source's power.  Free STIM from there (``cold_intervals``), then on/off as
+        the cold chain does it, the muscles simulated under the free optimum's angles along its
+        foot motion (:meth:`simulated_guess`; from the free optimum's own states IPOPT ran out of
+        iterations), coarse first.  At 120 rpm from the stored standard point: free 1491.0 W in 565
+        iterations, on/off 1482.3 W (re-simulated 1481.3 W), 16 s; the Hatze-rate homotopy
+        (:func:`continue_to_no_activation`) reaches 1491.4 W in 120-230 s.  Returns (free, on/off);
+        a failed stage is returned as it failed."""
+        if self.settings.activation_dynamics:
+            raise ValueError("solve_on_off_by_active_state is for the model without activation dynamics "
+                             "(SprintSettings(activation_dynamics=False)).")
+        if abs(source.period - self.period) > 1e-9 * self.period:
+            raise ValueError(f"the source is at {60.0 / source.period:g} rpm, this problem at "
+                             f"{self.settings.cadence_rpm:g} rpm: continue it in cadence first.")
+        hatze, src, P = self.model.muscles.activation_dynamics, source.solution, self.period
+        if "gamma_rel" not in src.phases[0].names:
+            raise ValueError("the source has no activation dynamics (gamma_rel): give a standard-model optimum.")
+
+        def at(name):
+            def value(t):
+                tt = np.atleast_1d(np.asarray(t, float))
+                v = np.asarray(src.at_times(name, src.start_time + np.mod(tt - src.start_time, P)), float)
+                return float(np.ravel(v)[0]) if v.size == 1 and np.ndim(t) == 0 else (v.ravel() if np.ndim(t) == 0 else v)
+            return value
+        gamma, lce = at("gamma_rel"), at("lce_rel")
+
+        def drive(t):
+            q = hatze.active_state(hatze.c * gamma(t), lce(t))
+            return np.clip(hatze.drive_of_active_state(q, lce(t)), 0.0, hatze.max_drive())
+        guess = {name: at(name) for name in ("foot_angle", "foot_velocity", "lce_rel", "v_ce")}
+        guess["drive"] = drive
+        n = self.settings.cold_intervals or self.settings.intervals
+        free = self._solve("free", self.build_free(guess=guess, intervals=n), solver=self.seeded_free_solver)
+        if not free.success:
+            return free, free.failed_copy("on_off")
+        events = self.events_from_free(free)
+        declared = self.simulated_guess(angles_of_events(events, P, self.model.names), _foot_motion_of(free))
+        ocp = self.build_on_off(events, guess=declared, intervals=n)
+        ocp.lift_phase_times = False  # a rough start, as in solve_on_off
+        on_off = self._update_order(self._solve("on_off", ocp, solver=self.seeded_solver))
+        if not on_off.success or n == self.settings.intervals:
+            return free, on_off
+        fine = self.rebalance_on_off(on_off, self.settings.intervals)
+        fine.stages = [dict(on_off.summary(), intervals=n, order_updates=len(on_off.order_history))] + fine.stages
+        fine.order_history = on_off.order_history
+        return free, fine
 
     def events_from_free(self, free: "SprintSolution"):
         from .workloop import _longest_on_interval
@@ -1400,9 +1481,29 @@ class ForwardSimulationError(RuntimeError):
         self.t = t
 
 
+def _held_stim(sol):
+    """STIM of a free-STIM solution as a function of time (each control node's value held to the next)."""
+    t, u = sol.stim_samples()
+    order = np.argsort(t, kind="stable")
+    t, u = t[order], u[:, order]
+    P, t0 = sol.period, sol.solution.start_time
+
+    def stim(time):
+        k = np.searchsorted(t, t0 + np.mod(np.asarray(time, float) - t0, P), side="right") - 1
+        return u[:, np.clip(k, 0, len(t) - 1)]
+    return stim
+
+
 def _switch_edges(on, period):
     """0, the period and every switch time of an (n, 2) array of on/off times [s], sorted, in one cycle."""
-    return sorted(set([0.0, period] + [float(np.mod(x, period)) for x in np.ravel(on) if 0 < np.mod(x, period) < period]))
+    edges = sorted(set([0.0, period] + [float(np.mod(x, period)) for x in np.ravel(on) if 0 < np.mod(x, period) < period]))
+    # switches equal up to rounding (a free-STIM optimum's, on its mesh nodes) are one edge: a
+    # segment of 1e-17 s has no interior time for the integrator
+    out = [0.0]
+    for e in edges[1:-1]:
+        if e - out[-1] > 1e-12 * period and period - e > 1e-12 * period:
+            out.append(e)
+    return out + [period]
 
 
 def _on(t, onset, offset, period):
@@ -1681,11 +1782,23 @@ class SprintSolution:
     def mean_power_legs(self):
         return self.problem.settings.legs * self.mean_power
 
+    def _stim_of_drive(self, drive):
+        return np.clip(self.problem.model.muscles.activation_dynamics.stim_of_drive(np.asarray(drive, float)), 0.0, 1.0)
+
+    def _stim_at(self, ps, t):
+        """STIM of a free-STIM phase at time t [s] (its control, or that of its drive)."""
+        if "stim" in ps.names:
+            return np.ravel(ps.interpolate("stim", t))
+        return np.ravel(self._stim_of_drive(ps.interpolate("drive", t)))
+
     def stim_samples(self):
         ts, us = [], []
         for ps in self.solution.phases:
             if "stim" in ps.names:
                 t, u = ps.nodes("stim")
+            elif "drive" in ps.names:
+                t, u = ps.nodes("drive")
+                u = self._stim_of_drive(u)
             elif self.kind == SMOOTH:
                 t, u = ps.sample(self.ocp.sprint_stim, grid="control")
                 u = np.atleast_2d(u).reshape(self.problem.n, -1)
@@ -1826,6 +1939,8 @@ class SprintSolution:
             v = np.atleast_2d(ps.interpolate("v_ce", tt)).reshape(n, -1)
             if "stim" in ps.names:
                 st = np.atleast_2d(ps.interpolate("stim", tt)).reshape(n, -1)
+            elif "drive" in ps.names:
+                st = self._stim_of_drive(np.atleast_2d(ps.interpolate("drive", tt)).reshape(n, -1))
             elif self.kind == SMOOTH:
                 st = np.atleast_2d(ps.sample(self.ocp.sprint_stim, grid=tt)[1]).reshape(n, -1)
             else:
@@ -1895,9 +2010,9 @@ class SprintSolution:
         for ps in self.solution.phases:
             if ps.duration <= 1e-12:
                 continue
-            if "stim" in ps.names:
+            if "stim" in ps.names or "drive" in ps.names:
                 edges = ps.start_time + np.linspace(0, ps.duration, ps.phase.intervals + 1)
-                segs = [(a, b, np.ravel(ps.interpolate("stim", 0.5 * (a + b)))) for a, b in zip(edges[:-1], edges[1:])]
+                segs = [(a, b, self._stim_at(ps, 0.5 * (a + b))) for a, b in zip(edges[:-1], edges[1:])]
             else:
                 pat = np.asarray(pattern_of_phases(self.ocp.sprint_events, n)[ps.phase.index])
                 segs = [(ps.start_time, ps.start_time + ps.duration, pat)]

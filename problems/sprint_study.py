@@ -76,9 +76,13 @@ class SprintStudySettings:
     # SprintSolution.swapped_events); now 130 and 150 rpm converge (+0.02-0.03 W), 60 rpm fails.
     # The stored points were solved without it; coincident_switches.csv prices the exchanges
     order_update: bool = False
-    # the model without activation dynamics is reached from the standard model's on/off at the same
-    # cadence by raising Hatze's rate constant m in steps of this factor (smooth on/off, see
-    # problems.sprint.continue_to_no_activation)
+    # how the model without activation dynamics is reached from the standard model's on/off at the
+    # same cadence: "active_state" (free STIM started at the standard cycle's active state, then
+    # on/off: IsokineticSprint.solve_on_off_by_active_state; 16-27 s at 120 rpm, 1482.3 W), the
+    # Hatze-rate homotopy where that fails; or "hatze_rate": the homotopy alone (Hatze's m raised
+    # in steps of ``hatze_rate_step``, smooth on/off: continue_to_no_activation; 120-230 s, 1491.4
+    # W, on the sweep's longest path: the whole model waited for it)
+    no_activation_start: str = "active_state"
     hatze_rate_step: float = 2.0
     # cadence steps [rpm] of walks with smooth switches: for the model without activation dynamics
     # (gamma = c STIM) at 120 -> 130 rpm, 5 rpm steps failed in 400 iterations and 1.25-2.5 rpm
@@ -149,6 +153,9 @@ class SprintStudySettings:
             raise ValueError(f"unknown model(s) {unknown}: use {sorted(MODELS)}.")
         if not self.cadences_rpm:
             raise ValueError("no cadence given.")
+        if self.no_activation_start not in ("active_state", "hatze_rate"):
+            raise ValueError(f"no_activation_start must be 'active_state' or 'hatze_rate', got "
+                             f"{self.no_activation_start!r}.")
         if self.no_activation_from not in ("neighbour", "standard"):
             raise ValueError(f"no_activation_from must be 'neighbour' or 'standard', got {self.no_activation_from!r}.")
         if not (isinstance(self.bound_max_iter, int) and self.bound_max_iter >= 1):
@@ -261,6 +268,17 @@ def _on_off_from_seed(args, settings, seed, study):
         prob, source, steps = continue_on_off(std, stored, study.cadence_step_rpm, log=_log, update_order=False)
         if not source.success:
             return prob, source, steps
+    if study.no_activation_start == "active_state":
+        prob = IsokineticSprint(full_budget)
+        free, sol = prob.solve_on_off_by_active_state(source)
+        _log(f"    on/off {args['cadence_rpm']:g} rpm from the standard model's active state: free STIM {free.status}, "
+             f"on/off {sol.status}")
+        # (not steps of a Hatze-rate homotopy: hatze_rate_table has none to show for such a point)
+        steps = steps + [dict(free.summary(), from_active_state="free STIM"),
+                         dict(sol.summary(), from_active_state="on/off",
+                              **({"mean_power_W": sol.mean_power_legs} if sol.success else {}))]
+        if sol.success:
+            return prob, sol, steps
     prob, sol, more = continue_to_no_activation(full_budget, source, log=_log, rate_factor=study.hatze_rate_step)
     return prob, sol, steps + more
 
@@ -682,17 +700,20 @@ def compile_ahead(model, formulation):
 
 def warm_up_tasks(settings: "SprintStudySettings"):
     """What a sweep's idle worker compiles while the first point solves alone, in the order the
-    sweep needs it: the standard model's phases (the first point's on/off), the smooth switches of
-    the Hatze-rate homotopy, the phases of the model without activation dynamics (its first
-    point), then the free-STIM bounds of both.  In a sweep from scratch that worker was idle for
-    ~45 s; each formulation compiles in 7-12 s.  None where compilation is off."""
+    sweep needs it: the standard model's phases (the first point's on/off), the free STIM that
+    starts the model without activation dynamics (``no_activation_start="active_state"``; the smooth
+    switches of the Hatze-rate homotopy with "hatze_rate"), that model's phases, then the free-STIM
+    bounds of both.  In a sweep from scratch that worker was idle for ~45 s; each formulation
+    compiles in 7-12 s.  None where compilation is off."""
     from ocp.compiled import enabled
 
     if not enabled():
         return []
     kinds = [("standard", "on_off")] if "standard" in settings.models else []
     if "no_activation_dynamics" in settings.models:
-        kinds += [("standard", "smooth"), ("no_activation_dynamics", "on_off")]
+        start = (("no_activation_dynamics", "free") if settings.no_activation_start == "active_state"
+                 else ("standard", "smooth"))
+        kinds += [start, ("no_activation_dynamics", "on_off")]
     kinds += [(m, "free_bound") for m in settings.models]  # (the bounds come last in a sweep)
     return [partial(compile_ahead, m, f) for m, f in kinds]
 

@@ -279,7 +279,7 @@ def test_compiled_ahead_serves_other_cadences_and_hatze_rates(monkeypatch, tmp_p
     prob.bound_solver.build(bound)
     assert compiled.stats["compiled"] == before["compiled"] and compiled.stats["loaded_from_disk"] > before["loaded_from_disk"]
     with pytest.raises(ValueError, match="formulation"):
-        prob.compile_ahead("free")
+        prob.compile_ahead("bound")
 
 
 def test_a_compiled_solve_reaches_the_uncompiled_optimum_through_a_compiled_copy(monkeypatch, tmp_path):

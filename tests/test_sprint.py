@@ -1,5 +1,6 @@
 """Isokinetic sprint pedalling (van Soest & Casius 2000) at 120 rpm: SPEC 5 properties of the optimum."""
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -903,3 +904,93 @@ def test_a_point_solved_again_from_another_branch_does_not_take_the_free_stim_ro
     assert not out["success"] and routes == []
     out = sprint_study.solve_point(args, seed=seed)
     assert not out["success"] and routes == ["standard_210rpm"] and out["route"] == sprint_study.FREE_ROUTE
+
+
+def _stored(key):
+    from pathlib import Path
+
+    return json.loads((Path(__file__).parent.parent / "results" / "van_soest" / "points" / f"{key}.json").read_text())
+
+
+def test_the_bound_without_activation_dynamics_converges_in_the_drive():
+    """The free-STIM bound of the model without activation dynamics, in the drive u (one-to-one
+    with STIM; HatzeActivation.drive_of_stim): from the stored 170 rpm optimum it converges within
+    the sweep's 600 iterations (in STIM it ran out of them), at or above the on/off power, and its
+    STIM (from u) lies in [0, 1] and re-creates the active state the NLP used."""
+    from problems.sprint_study import SprintStudySettings, resolve_stored_point
+
+    prob, on_off = resolve_stored_point(_stored("no_activation_dynamics_170rpm"))
+    assert on_off.success
+    capped = IsokineticSprint(replace(prob.settings, max_iter=SprintStudySettings().bound_max_iter), prob.model)
+    bound = capped.solve_free_bound(on_off)
+    assert bound.success, bound.status
+    assert "drive" in bound.solution.phases[0].names and "stim" not in bound.solution.phases[0].names
+    assert bound.mean_power >= on_off.mean_power * (1 - 1e-9)
+    _, stim = bound.stim_samples()
+    assert stim.min() >= 0.0 and stim.max() <= 1.0 and stim.max() > 0.99
+    tr = bound.trajectory(91)  # its active state from STIM (gamma = c STIM), as the exact model has it
+    ps = bound.solution.phases[0]
+    hatze = prob.model.muscles.activation_dynamics
+    t = ps.start_time + 0.5 * ps.duration
+    q_nlp = hatze.active_state_of_drive(ps.interpolate("drive", t)[2], ps.interpolate("lce_rel", t)[2])
+    q_stim = hatze.active_state(hatze.c * bound._stim_at(ps, t)[2], ps.interpolate("lce_rel", t)[2])
+    assert q_stim == pytest.approx(q_nlp, rel=1e-9)
+    assert np.all(np.isfinite(tr.crank_power_W))
+
+
+def test_the_model_without_activation_dynamics_starts_from_the_standard_active_state():
+    """solve_on_off_by_active_state from the stored standard 120 rpm optimum: free STIM started at
+    the standard cycle's active state, then on/off; it converges, its hard-switch re-simulation is
+    within 0.5 % (SPEC 5), it lies within 1 % of the stored point of that model (the Hatze-rate
+    homotopy's, 1491.4 W; this route gave 1482.3 W) and does not exceed its own free optimum's
+    power by more than the difference of their meshes."""
+    from problems.sprint import StoredOnOff
+
+    source = StoredOnOff.from_dict(_stored("standard_120rpm")["on_off_seed"])
+    prob = IsokineticSprint(SprintSettings(cadence_rpm=120.0, activation_dynamics=False))
+    free, on_off = prob.solve_on_off_by_active_state(source)
+    assert free.success and on_off.success, (free.status, on_off.status)
+    assert on_off.kind == "on_off" and sum(on_off.phase_layout()[1]) == prob.settings.intervals
+    assert on_off.resimulate() == pytest.approx(on_off.mean_power, rel=5e-3)
+    stored = _stored("no_activation_dynamics_120rpm")["on_off_power_W"]
+    assert on_off.mean_power_legs == pytest.approx(stored, rel=1e-2)
+    assert on_off.mean_power_legs <= free.mean_power_legs * 1.005
+    with pytest.raises(ValueError, match="without activation dynamics"):
+        IsokineticSprint(SprintSettings(cadence_rpm=120.0)).solve_on_off_by_active_state(source)
+    with pytest.raises(ValueError, match="continue it in cadence"):
+        IsokineticSprint(SprintSettings(cadence_rpm=130.0, activation_dynamics=False)).solve_on_off_by_active_state(source)
+
+
+def test_the_study_falls_back_to_the_homotopy_where_the_active_state_start_fails(monkeypatch):
+    """_on_off_from_seed, standard seed -> model without activation dynamics at the same cadence:
+    the active-state start first; where its on/off fails, the Hatze-rate homotopy; with
+    no_activation_start="hatze_rate" the homotopy alone."""
+    from problems import sprint, sprint_study
+
+    class Sol:
+        def __init__(self, ok):
+            self.success, self.status, self.mean_power_legs = ok, "Solve_Succeeded" if ok else "Maximum_Iterations_Exceeded", 1.0
+
+        def summary(self):
+            return {"success": self.success}
+
+    calls = []
+    outcome = {"ok": True}
+    monkeypatch.setattr(sprint.IsokineticSprint, "solve_on_off_by_active_state",
+                        lambda self, source: calls.append("active state") or (Sol(True), Sol(outcome["ok"])))
+    monkeypatch.setattr(sprint_study, "continue_to_no_activation",
+                        lambda settings, source, **kw: calls.append("homotopy") or (None, Sol(True), [{"hatze_m": "x"}]))
+    seed = dict(_stored("standard_120rpm"), key="standard_120rpm")
+    args = {"model": "no_activation_dynamics", "cadence_rpm": 120.0, "intervals": 60, "balanced_mesh": True}
+    settings = sprint_study._point_settings(args, sprint_study.SprintStudySettings())
+    _, sol, steps = sprint_study._on_off_from_seed(args, settings, seed, sprint_study.SprintStudySettings())
+    assert calls == ["active state"] and sol.success and [st["from_active_state"] for st in steps] == ["free STIM", "on/off"]
+    outcome["ok"] = False
+    calls.clear()
+    _, sol, steps = sprint_study._on_off_from_seed(args, settings, seed, sprint_study.SprintStudySettings())
+    assert calls == ["active state", "homotopy"] and sol.success and len(steps) == 3
+    calls.clear()
+    sprint_study._on_off_from_seed(args, settings, seed, sprint_study.SprintStudySettings(no_activation_start="hatze_rate"))
+    assert calls == ["homotopy"]
+    with pytest.raises(ValueError, match="no_activation_start"):
+        sprint_study.SprintStudySettings(no_activation_start="cold")

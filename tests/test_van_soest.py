@@ -60,6 +60,31 @@ def test_hatze_active_state_limits():
     assert act.derivative(1.0, C["c"]) == pytest.approx(0.0)
 
 
+def test_the_drive_is_stim_in_other_coordinates():
+    """Without activation dynamics (gamma = c STIM) the drive u is one-to-one with STIM on [0, 1]
+    -> [0, u_max], gives the same active state at every fibre length, and q is linear in u at
+    optimal length, where in STIM it is flat at both ends (the free-STIM bound's trouble)."""
+    act = MUS.activation_dynamics
+    stim = np.linspace(0.0, 1.0, 41)
+    u = act.drive_of_stim(stim)
+    assert u[0] == 0.0 and u[-1] == pytest.approx(act.max_drive(), rel=1e-15) and np.all(np.diff(u) > 0)
+    assert act.stim_of_drive(u) == pytest.approx(stim, abs=1e-12)
+    for lce in (0.55, 0.8, 1.0, 1.3, 1.6):
+        q = act.active_state(act.steady_gamma(stim), lce)
+        assert act.active_state_of_drive(u, lce) == pytest.approx(q, rel=1e-12)
+        assert act.drive_of_active_state(q, lce) == pytest.approx(u, abs=1e-12)
+    at_lopt = act.active_state_of_drive(u, 1.0)
+    assert at_lopt == pytest.approx(C["q0"] + (1 - C["q0"]) * u, rel=1e-12)
+    # in STIM: no slope at STIM = 0, and q within 4 % of its maximum from STIM 0.4 on
+    h = 1e-4
+    assert (act.active_state(act.steady_gamma(h), 1.0) - C["q0"]) / h < 1e-3
+    assert act.active_state(act.steady_gamma(0.4), 1.0) > 0.96 * at_lopt[-1]
+    # symbolic too (the NLP's form): smooth in u at u = 0
+    x = ca.SX.sym("u")
+    dq = ca.Function("dq", [x], [ca.jacobian(act.active_state_of_drive(x, 0.9), x)])
+    assert np.isfinite(float(dq(0.0))) and float(dq(0.0)) > 0
+
+
 def test_see_force_is_fmax_at_four_percent_strain():
     ls = MUS.tendon_slack_length
     assert MUS.see_force(ls * (1 + C["see_strain"]))[0] == pytest.approx(1.0, rel=1e-12)
