@@ -46,6 +46,11 @@ def main(argv=None):
     sp.add_argument("--model", choices=["standard", "no_activation_dynamics", "both"], default=None,
                     help="which model(s): default 'standard' for one cadence, 'both' for a sweep")
     sp.add_argument("--intervals", type=int, default=60, help="mesh intervals per cycle (default 60)")
+    sp.add_argument("--no-activation-start", choices=["hatze_rate", "active_state"], default="hatze_rate",
+                    help="how the model without activation dynamics starts from the standard model: 'hatze_rate' "
+                         "(default: the Hatze-rate homotopy, 2-4 min, which also gives hatze_rate_120rpm.csv, power vs "
+                         "the calcium time constant) or 'active_state' (free STIM from the standard cycle's active "
+                         "state, then on/off: ~20 s where it converges, path-sensitive; the homotopy where it fails)")
     sp.add_argument("--workers", type=int, default=2, help="parallel processes (default 2)")
     sp.add_argument("--skip-failed", action="store_true",
                     help="keep points stored as failed instead of solving them again (and exit 0 with them)")
@@ -121,7 +126,7 @@ def main(argv=None):
                 (args.model or ("both" if args.sweep is not None else "standard"))
             models = ("standard", "no_activation_dynamics") if choice == "both" else (choice,)
             settings = SprintStudySettings(cadences_rpm=tuple(cadences), models=models, intervals=args.intervals,
-                                           workers=args.workers)
+                                           workers=args.workers, no_activation_start=args.no_activation_start)
         except ValueError as exc:
             p.error(str(exc))
         keep = args.skip_failed or args.stored_only

@@ -906,10 +906,14 @@ class IsokineticSprint:
         model with the source's power.  Free STIM from there (``cold_intervals``), then on/off as
         the cold chain does it, the muscles simulated under the free optimum's angles along its
         foot motion (:meth:`simulated_guess`; from the free optimum's own states IPOPT ran out of
-        iterations), coarse first.  At 120 rpm from the stored standard point: free 1491.0 W in 565
-        iterations, on/off 1482.3 W (re-simulated 1481.3 W), 16 s; the Hatze-rate homotopy
-        (:func:`continue_to_no_activation`) reaches 1491.4 W in 120-230 s.  Returns (free, on/off);
-        a failed stage is returned as it failed."""
+        iterations), coarse first.  At 120 rpm from the stored standard point: free 1490.7 W in 336
+        iterations, on/off 1482.3 W (re-simulated 1481.3 W), 27 s; the Hatze-rate homotopy
+        (:func:`continue_to_no_activation`) reaches 1491.4 W in 120-230 s.  The free optimum has two
+        bursts in some muscles, and the one-burst on/off from it is path-sensitive: from a sweep's
+        cold-chain point at 120 rpm the same free optimum (1489.6 W) led to 1450.1 W (without
+        MUMPS's permuting scaling) or an infeasible end after 112 s; at 160 and 200 rpm to 0.58 %
+        and 0.30 % above the stored points, at 80 rpm to a failure.  Returns (free, on/off); a
+        failed stage is returned as it failed."""
         if self.settings.activation_dynamics:
             raise ValueError("solve_on_off_by_active_state is for the model without activation dynamics "
                              "(SprintSettings(activation_dynamics=False)).")

@@ -7,7 +7,8 @@ point continues its nearest solved neighbour's on/off in cadence, and where that
 free STIM and solves on/off from it (the free-STIM route; such a point is often on another local
 optimum, which the sweep then follows back through the solved points: ``follow_new_branch``).
 Model without activation dynamics: its first point comes from the standard model's on/off at the
-same cadence by the Hatze-rate homotopy, the others by continuation in cadence.  A point's optimum
+same cadence by the Hatze-rate homotopy (or, with ``no_activation_start="active_state"``, by free
+STIM started at its active state, then on/off), the others by continuation in cadence.  A point's optimum
 seeds its neighbours as soon as it is known; its free-STIM bound and checks follow as a task of
 their own (``finish_point``).
 """
@@ -77,12 +78,16 @@ class SprintStudySettings:
     # The stored points were solved without it; coincident_switches.csv prices the exchanges
     order_update: bool = False
     # how the model without activation dynamics is reached from the standard model's on/off at the
-    # same cadence: "active_state" (free STIM started at the standard cycle's active state, then
-    # on/off: IsokineticSprint.solve_on_off_by_active_state; 16-27 s at 120 rpm, 1482.3 W), the
-    # Hatze-rate homotopy where that fails; or "hatze_rate": the homotopy alone (Hatze's m raised
-    # in steps of ``hatze_rate_step``, smooth on/off: continue_to_no_activation; 120-230 s, 1491.4
-    # W, on the sweep's longest path: the whole model waited for it)
-    no_activation_start: str = "active_state"
+    # same cadence: "hatze_rate", the Hatze-rate homotopy (m raised in steps of ``hatze_rate_step``,
+    # smooth on/off: continue_to_no_activation; 120-230 s at 120 rpm, 1491.4 W; the whole model
+    # waits for it), or "active_state": free STIM started at the standard cycle's active state,
+    # then on/off (IsokineticSprint.solve_on_off_by_active_state), the homotopy where that fails.
+    # The free optimum is reached at once (1489.6-1490.7 W at 120 rpm, 5 s), but it has two bursts
+    # in some muscles and the one-burst on/off from it is path-sensitive: 1482.3 W in 16-27 s from
+    # the stored standard point, 1450.1 W or a failure (112 s) from a sweep's cold-chain point,
+    # against the homotopy's 1491.4 W; at 160 and 200 rpm +0.58 % and +0.30 % above the stored
+    # points, at 80 rpm a failure.  Not the default until its on/off is as reliable as the homotopy
+    no_activation_start: str = "hatze_rate"
     hatze_rate_step: float = 2.0
     # cadence steps [rpm] of walks with smooth switches: for the model without activation dynamics
     # (gamma = c STIM) at 120 -> 130 rpm, 5 rpm steps failed in 400 iterations and 1.25-2.5 rpm
@@ -96,9 +101,9 @@ class SprintStudySettings:
     # that converged took ~70-140 s
     bound_max_iter: int = 600
     # where a point of the model without activation dynamics starts: "neighbour" (continuation in
-    # cadence from a solved point of its model, else the homotopy) or "standard" (always the
-    # Hatze-rate homotopy from the standard model's point at the nearest cadence, 800-2500 s a
-    # point, failed at 110 rpm).  Walks from the 120 rpm phases of this model took 5 rpm steps once
+    # cadence from a solved point of its model, else from the standard model: no_activation_start)
+    # or "standard" (always from the standard model's point at the nearest cadence, as
+    # no_activation_start says; with the Hatze-rate homotopy 800-2500 s a point, failed at 110 rpm).  Walks from the 120 rpm phases of this model took 5 rpm steps once
     # the fibre velocity was scaled by 50 and guesses came from the nodes (solve_on_off_continued)
     no_activation_from: str = "neighbour"
     # free STIM on the uniform mesh after a smooth on/off point (kind "free_uniform_mesh", capped
@@ -186,7 +191,7 @@ def point_key(model, cadence):
 
 def distance(a, b, no_activation_from="neighbour"):
     """How good a seed point b is for a: nearest cadence of the same model; the standard model
-    seeds the model without activation dynamics (through the Hatze-rate homotopy) only if no
+    seeds the model without activation dynamics (SprintStudySettings.no_activation_start) only if no
     point of that model is solved, or always with ``no_activation_from="standard"``."""
     d = abs(a["cadence_rpm"] - b["cadence_rpm"])
     if no_activation_from == "standard" and a["model"] == "no_activation_dynamics":
@@ -720,8 +725,8 @@ def warm_up_tasks(settings: "SprintStudySettings"):
 
 def first_points(points):
     """The key of each model's point nearest 120 rpm: every other point of its model is continued
-    from it, and the one of the model without activation dynamics (the Hatze-rate homotopy, 2-4 min)
-    is the longest point of a sweep from scratch, so it starts as soon as its seed is solved."""
+    from it, so each starts as soon as its seed is solved (the one of the model without activation
+    dynamics, from the standard model's, waits for nothing else: all of its model waits for it)."""
     nearest = {}
     for key, args in points:
         m, d = args["model"], abs(args["cadence_rpm"] - 120.0)

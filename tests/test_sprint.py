@@ -963,8 +963,8 @@ def test_the_model_without_activation_dynamics_starts_from_the_standard_active_s
 
 def test_the_study_falls_back_to_the_homotopy_where_the_active_state_start_fails(monkeypatch):
     """_on_off_from_seed, standard seed -> model without activation dynamics at the same cadence:
-    the active-state start first; where its on/off fails, the Hatze-rate homotopy; with
-    no_activation_start="hatze_rate" the homotopy alone."""
+    with no_activation_start="active_state" the active-state start first and, where its on/off
+    fails, the Hatze-rate homotopy; by default the homotopy alone."""
     from problems import sprint, sprint_study
 
     class Sol:
@@ -983,14 +983,15 @@ def test_the_study_falls_back_to_the_homotopy_where_the_active_state_start_fails
     seed = dict(_stored("standard_120rpm"), key="standard_120rpm")
     args = {"model": "no_activation_dynamics", "cadence_rpm": 120.0, "intervals": 60, "balanced_mesh": True}
     settings = sprint_study._point_settings(args, sprint_study.SprintStudySettings())
-    _, sol, steps = sprint_study._on_off_from_seed(args, settings, seed, sprint_study.SprintStudySettings())
+    study = sprint_study.SprintStudySettings(no_activation_start="active_state")
+    _, sol, steps = sprint_study._on_off_from_seed(args, settings, seed, study)
     assert calls == ["active state"] and sol.success and [st["from_active_state"] for st in steps] == ["free STIM", "on/off"]
     outcome["ok"] = False
     calls.clear()
-    _, sol, steps = sprint_study._on_off_from_seed(args, settings, seed, sprint_study.SprintStudySettings())
+    _, sol, steps = sprint_study._on_off_from_seed(args, settings, seed, study)
     assert calls == ["active state", "homotopy"] and sol.success and len(steps) == 3
     calls.clear()
-    sprint_study._on_off_from_seed(args, settings, seed, sprint_study.SprintStudySettings(no_activation_start="hatze_rate"))
+    sprint_study._on_off_from_seed(args, settings, seed, sprint_study.SprintStudySettings())  # the default
     assert calls == ["homotopy"]
     with pytest.raises(ValueError, match="no_activation_start"):
         sprint_study.SprintStudySettings(no_activation_start="cold")
