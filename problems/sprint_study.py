@@ -88,6 +88,15 @@ class SprintStudySettings:
     # against the homotopy's 1491.4 W; at 160 and 200 rpm +0.58 % and +0.30 % above the stored
     # points, at 80 rpm a failure.  Not the default until its on/off is as reliable as the homotopy
     no_activation_start: str = "hatze_rate"
+    # cadences [rpm] where a point of the model without activation dynamics also starts from the
+    # standard model's point at its cadence, by the active-state route alone (a failure leaves it
+    # to its neighbours), as a branch of its own that the sweep follows back (follow_new_branch).
+    # From the stored standard points that route reached 1713.8 W at 160 rpm and 1840.4 W at 200
+    # rpm, the upper branch (stored points 1703.8 and 1834.9 W), which the walk from 120 rpm
+    # reaches only by a jump near 230 rpm and then follows back through 12 points (~220 s on one
+    # worker, in a sweep from scratch of 2026-12-18); and that model's walks no longer all wait
+    # for the homotopy at 120 rpm.  () for none
+    active_state_anchors_rpm: tuple = (160.0,)
     hatze_rate_step: float = 2.0
     # cadence steps [rpm] of walks with smooth switches: for the model without activation dynamics
     # (gamma = c STIM) at 120 -> 130 rpm, 5 rpm steps failed in 400 iterations and 1.25-2.5 rpm
@@ -161,6 +170,8 @@ class SprintStudySettings:
         if self.no_activation_start not in ("active_state", "hatze_rate"):
             raise ValueError(f"no_activation_start must be 'active_state' or 'hatze_rate', got "
                              f"{self.no_activation_start!r}.")
+        if any(not c > 0 for c in self.active_state_anchors_rpm):
+            raise ValueError(f"active_state_anchors_rpm must be cadences > 0 rpm, got {self.active_state_anchors_rpm}.")
         if self.no_activation_from not in ("neighbour", "standard"):
             raise ValueError(f"no_activation_from must be 'neighbour' or 'standard', got {self.no_activation_from!r}.")
         if not (isinstance(self.bound_max_iter, int) and self.bound_max_iter >= 1):
@@ -189,11 +200,16 @@ def point_key(model, cadence):
     return f"{model}_{cadence:g}rpm"
 
 
-def distance(a, b, no_activation_from="neighbour"):
+def distance(a, b, no_activation_from="neighbour", anchors_rpm=()):
     """How good a seed point b is for a: nearest cadence of the same model; the standard model
     seeds the model without activation dynamics (SprintStudySettings.no_activation_start) only if no
-    point of that model is solved, or always with ``no_activation_from="standard"``."""
+    point of that model is solved, or always with ``no_activation_from="standard"``; at a cadence
+    of ``anchors_rpm`` (SprintStudySettings.active_state_anchors_rpm) the standard point of that
+    cadence comes first."""
     d = abs(a["cadence_rpm"] - b["cadence_rpm"])
+    if (a["model"] == "no_activation_dynamics" and b["model"] == "standard" and d < 1e-9
+            and any(abs(a["cadence_rpm"] - c) < 1e-9 for c in anchors_rpm)):
+        return 0.0
     if no_activation_from == "standard" and a["model"] == "no_activation_dynamics":
         return d + (0.0 if b["model"] == "standard" else 1e4)
     return d + (0.0 if a["model"] == b["model"] else 1e4)
@@ -203,6 +219,9 @@ FREE_BOUND = "at least the on/off power"
 # how a point was reached after its on/off walk failed: free STIM walked, on/off from it (a switch
 # order of its own, so often another local optimum: run_study follows it back, follow_new_branch)
 FREE_ROUTE = "continued, then from free STIM walked"
+# a point of the model without activation dynamics from the standard point of its cadence by free
+# STIM started at that point's active state (SprintStudySettings.active_state_anchors_rpm)
+ACTIVE_STATE_ROUTE = "from the standard model's active state"
 
 
 def formulation(args):
@@ -273,8 +292,10 @@ def _on_off_from_seed(args, settings, seed, study):
         prob, source, steps = continue_on_off(std, stored, study.cadence_step_rpm, log=_log, update_order=False)
         if not source.success:
             return prob, source, steps
-    if study.no_activation_start == "active_state":
-        prob = IsokineticSprint(full_budget)
+    anchor = not steps and any(abs(args["cadence_rpm"] - c) < 1e-9 for c in study.active_state_anchors_rpm)
+    if study.no_activation_start == "active_state" or anchor:
+        # (the budget of the free-STIM route: its free STIM took 233-565 iterations, its on/off 84-383)
+        prob = IsokineticSprint(replace(full_budget, max_iter=study.free_route_max_iter))
         free, sol = prob.solve_on_off_by_active_state(source)
         _log(f"    on/off {args['cadence_rpm']:g} rpm from the standard model's active state: free STIM {free.status}, "
              f"on/off {sol.status}")
@@ -282,7 +303,7 @@ def _on_off_from_seed(args, settings, seed, study):
         steps = steps + [dict(free.summary(), from_active_state="free STIM"),
                          dict(sol.summary(), from_active_state="on/off",
                               **({"mean_power_W": sol.mean_power_legs} if sol.success else {}))]
-        if sol.success:
+        if sol.success or anchor:  # (an anchor's failure is left to its neighbours: no homotopy there)
             return prob, sol, steps
     prob, sol, more = continue_to_no_activation(full_budget, source, log=_log, rate_factor=study.hatze_rate_step)
     return prob, sol, steps + more
@@ -387,7 +408,7 @@ def solve_point(args, seed=None, study: "SprintStudySettings | None" = None, che
         found = _on_off_from_seed(args, settings, seed, study)
     if found is not None:
         prob, on_off, steps = found
-        route = "continued"
+        route = ACTIVE_STATE_ROUTE if steps and steps[-1].get("from_active_state") == "on/off" else "continued"
         # (not for a point solved again from another branch: that branch ends where its walk fails)
         if (not on_off.success and study.free_stim_route and seed["model"] == args["model"] == "standard"
                 and not seed.get("follows_branch")):
@@ -568,9 +589,10 @@ def run_study(settings: SprintStudySettings, out="results/van_soest", executor=N
         # dynamics waited 20-35 s a point for them)
         results = run_sweep(points, partial(solve_point, study=settings, checks_apart=True), out / "points",
                             executor=executor, workers=settings.workers,
-                            distance=partial(distance, no_activation_from=settings.no_activation_from),
+                            distance=partial(distance, no_activation_from=settings.no_activation_from,
+                                             anchors_rpm=_anchors(settings)),
                             log=log, retry_failed=retry_failed, current=is_current, seeds=seeds, neighbours=neighbours,
-                            first=first_points(points), finish=partial(finish_point, study=settings),
+                            first=first_points(points, _anchors(settings)), finish=partial(finish_point, study=settings),
                             warm_up=warm_up_tasks(settings),
                             **({"follow_up": partial(follow_new_branch, grid=tuple(sorted(settings.cadences_rpm))),
                                 "accept": accept_branch} if settings.follow_new_branches else {}))
@@ -599,12 +621,12 @@ def run_study(settings: SprintStudySettings, out="results/van_soest", executor=N
 
 def _branch_start(point):
     """The key of the point a point's branch was followed from: itself if the free-STIM route
-    reached it or its walk jumped branches (``branch_jump``), else ``branch_of`` (replaced from that
+    reached it, the active-state route started it, or its walk jumped branches (``branch_jump``), else ``branch_of`` (replaced from that
     branch) or ``on_branch`` (continued from a point of it, as the seed was when it seeded); None
     for the sweep's first branch."""
     if point.get("branch_of"):
         return point["branch_of"]
-    if point.get("route") == FREE_ROUTE or point.get("branch_jump"):
+    if point.get("route") in (FREE_ROUTE, ACTIVE_STATE_ROUTE) or point.get("branch_jump"):
         return point.get("key")
     return point.get("on_branch")
 
@@ -719,20 +741,32 @@ def warm_up_tasks(settings: "SprintStudySettings"):
         start = (("no_activation_dynamics", "free") if settings.no_activation_start == "active_state"
                  else ("standard", "smooth"))
         kinds += [start, ("no_activation_dynamics", "on_off")]
+        if settings.no_activation_start != "active_state" and _anchors(settings):
+            kinds.append(("no_activation_dynamics", "free"))  # the active-state anchors' free STIM
     kinds += [(m, "free_bound") for m in settings.models]  # (the bounds come last in a sweep)
     return [partial(compile_ahead, m, f) for m, f in kinds]
 
 
-def first_points(points):
-    """The key of each model's point nearest 120 rpm: every other point of its model is continued
-    from it, so each starts as soon as its seed is solved (the one of the model without activation
-    dynamics, from the standard model's, waits for nothing else: all of its model waits for it)."""
+def _anchors(settings):
+    """The active-state anchors of a study: its cadences in ``active_state_anchors_rpm``, if it
+    solves both models."""
+    if not {"standard", "no_activation_dynamics"} <= set(settings.models):
+        return ()
+    return tuple(c for c in settings.active_state_anchors_rpm if any(abs(c - x) < 1e-9 for x in settings.cadences_rpm))
+
+
+def first_points(points, anchors_rpm=()):
+    """The key of each model's point nearest 120 rpm, and of the points of the model without
+    activation dynamics at ``anchors_rpm`` (active-state anchors): every other point of its model
+    is continued from one of them, so each starts as soon as its seed is solved."""
     nearest = {}
     for key, args in points:
         m, d = args["model"], abs(args["cadence_rpm"] - 120.0)
         if m not in nearest or d < nearest[m][0]:
             nearest[m] = (d, key)
-    return [key for _, key in nearest.values()]
+    more = [key for key, args in points if args["model"] == "no_activation_dynamics"
+            and any(abs(args["cadence_rpm"] - c) < 1e-9 for c in anchors_rpm)]
+    return [key for _, key in nearest.values()] + [k for k in more if k not in [v[1] for v in nearest.values()]]
 
 
 def stored_points(folder, settings: SprintStudySettings):

@@ -964,7 +964,8 @@ def test_the_model_without_activation_dynamics_starts_from_the_standard_active_s
 def test_the_study_falls_back_to_the_homotopy_where_the_active_state_start_fails(monkeypatch):
     """_on_off_from_seed, standard seed -> model without activation dynamics at the same cadence:
     with no_activation_start="active_state" the active-state start first and, where its on/off
-    fails, the Hatze-rate homotopy; by default the homotopy alone."""
+    fails, the Hatze-rate homotopy; by default the homotopy alone, except at an active-state
+    anchor, where that route alone."""
     from problems import sprint, sprint_study
 
     class Sol:
@@ -993,5 +994,12 @@ def test_the_study_falls_back_to_the_homotopy_where_the_active_state_start_fails
     calls.clear()
     sprint_study._on_off_from_seed(args, settings, seed, sprint_study.SprintStudySettings())  # the default
     assert calls == ["homotopy"]
+    # at an active-state anchor (default 160 rpm) that route alone: a failure is left to the neighbours
+    calls.clear()
+    at160 = dict(args, cadence_rpm=160.0)
+    seed160 = dict(_stored("standard_160rpm"), key="standard_160rpm")
+    _, sol, _ = sprint_study._on_off_from_seed(at160, sprint_study._point_settings(at160, study), seed160,
+                                               sprint_study.SprintStudySettings())
+    assert calls == ["active state"] and not sol.success
     with pytest.raises(ValueError, match="no_activation_start"):
         sprint_study.SprintStudySettings(no_activation_start="cold")

@@ -725,3 +725,30 @@ def test_the_sprint_follows_a_point_of_the_free_stim_route_back():
     failed_route = pt(230, route=FREE_ROUTE, success=False)
     assert [(k, s["key"]) for k, s in follow_new_branch("standard_230rpm", failed_route, dict(
         results, standard_230rpm=failed_route), grid)] == [("standard_230rpm", "standard_220rpm")]
+
+
+def test_an_active_state_anchor_starts_from_the_standard_point_of_its_cadence():
+    """At a cadence of active_state_anchors_rpm the point without activation dynamics is seeded by
+    the standard point of its cadence before any neighbour of its model, starts early (first
+    points) and is a branch of its own (followed back); its free STIM is compiled ahead.  With
+    one model, or with the anchors off, none of this."""
+    from problems import sprint_study as ss
+
+    s = ss.SprintStudySettings(cadences_rpm=tuple(range(60, 250, 10)), models=("standard", "no_activation_dynamics"))
+    assert ss._anchors(s) == (160.0,)
+    a = ss.point_args(s, "no_activation_dynamics", 160.0)
+    near = ss.point_args(s, "no_activation_dynamics", 150.0)
+    std = ss.point_args(s, "standard", 160.0)
+    assert ss.distance(a, std, anchors_rpm=(160.0,)) < ss.distance(a, near, anchors_rpm=(160.0,))
+    assert ss.distance(a, near) < ss.distance(a, std)  # elsewhere, or without anchors: its own model first
+    other = ss.point_args(s, "no_activation_dynamics", 170.0)
+    assert ss.distance(other, ss.point_args(s, "standard", 170.0), anchors_rpm=(160.0,)) > ss.distance(other, a)
+    points = [(ss.point_key(m, c), ss.point_args(s, m, c)) for m in s.models for c in s.cadences_rpm]
+    assert ss.first_points(points, ss._anchors(s))[-1] == "no_activation_dynamics_160rpm"
+    assert ("no_activation_dynamics", "free") in [t.args for t in ss.warm_up_tasks(s)]
+    assert ss._branch_start({"key": "no_activation_dynamics_160rpm", "route": ss.ACTIVE_STATE_ROUTE}) == \
+        "no_activation_dynamics_160rpm"
+    assert ss._anchors(ss.SprintStudySettings(cadences_rpm=s.cadences_rpm, models=("no_activation_dynamics",))) == ()
+    assert ss._anchors(ss.SprintStudySettings(cadences_rpm=s.cadences_rpm, active_state_anchors_rpm=())) == ()
+    with pytest.raises(ValueError, match="active_state_anchors_rpm"):
+        ss.SprintStudySettings(active_state_anchors_rpm=(-10.0,))
