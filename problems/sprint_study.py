@@ -90,13 +90,14 @@ class SprintStudySettings:
     no_activation_start: str = "hatze_rate"
     # cadences [rpm] where a point of the model without activation dynamics also starts from the
     # standard model's point at its cadence, by the active-state route alone (a failure leaves it
-    # to its neighbours), as a branch of its own that the sweep follows back (follow_new_branch).
-    # From the stored standard points that route reached 1713.8 W at 160 rpm and 1840.4 W at 200
-    # rpm, the upper branch (stored points 1703.8 and 1834.9 W), which the walk from 120 rpm
-    # reaches only by a jump near 230 rpm and then follows back through 12 points (~220 s on one
-    # worker, in a sweep from scratch of 2026-12-18); and that model's walks no longer all wait
-    # for the homotopy at 120 rpm.  () for none
-    active_state_anchors_rpm: tuple = (160.0,)
+    # to its neighbours), as a branch of its own that the sweep follows back (follow_new_branch);
+    # e.g. (160.0,).  From the stored standard points that route reached 1713.8 W at 160 rpm and
+    # 1840.4 W at 200 rpm, the upper branch (stored points 1703.8 and 1834.9 W), which the walk
+    # from 120 rpm reaches only by a jump near 230 rpm and then follows back through 12 points
+    # (~220 s on one worker in a sweep from scratch).  Off by default: in a sweep from scratch the
+    # standard point at 160 rpm is on its lower branch (1228 W; stored 1238 W) and from it the
+    # route's free optimum was 1625.9 W and its on/off ran out of 600 iterations (11 s)
+    active_state_anchors_rpm: tuple = ()
     hatze_rate_step: float = 2.0
     # cadence steps [rpm] of walks with smooth switches: for the model without activation dynamics
     # (gamma = c STIM) at 120 -> 130 rpm, 5 rpm steps failed in 400 iterations and 1.25-2.5 rpm

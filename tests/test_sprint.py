@@ -994,12 +994,12 @@ def test_the_study_falls_back_to_the_homotopy_where_the_active_state_start_fails
     calls.clear()
     sprint_study._on_off_from_seed(args, settings, seed, sprint_study.SprintStudySettings())  # the default
     assert calls == ["homotopy"]
-    # at an active-state anchor (default 160 rpm) that route alone: a failure is left to the neighbours
+    # at an active-state anchor that route alone: a failure is left to the neighbours
     calls.clear()
     at160 = dict(args, cadence_rpm=160.0)
     seed160 = dict(_stored("standard_160rpm"), key="standard_160rpm")
     _, sol, _ = sprint_study._on_off_from_seed(at160, sprint_study._point_settings(at160, study), seed160,
-                                               sprint_study.SprintStudySettings())
+                                               sprint_study.SprintStudySettings(active_state_anchors_rpm=(160.0,)))
     assert calls == ["active state"] and not sol.success
     with pytest.raises(ValueError, match="no_activation_start"):
         sprint_study.SprintStudySettings(no_activation_start="cold")

@@ -731,11 +731,12 @@ def test_an_active_state_anchor_starts_from_the_standard_point_of_its_cadence():
     """At a cadence of active_state_anchors_rpm the point without activation dynamics is seeded by
     the standard point of its cadence before any neighbour of its model, starts early (first
     points) and is a branch of its own (followed back); its free STIM is compiled ahead.  With
-    one model, or with the anchors off, none of this."""
+    one model, or with the anchors off (the default), none of this."""
     from problems import sprint_study as ss
 
-    s = ss.SprintStudySettings(cadences_rpm=tuple(range(60, 250, 10)), models=("standard", "no_activation_dynamics"))
-    assert ss._anchors(s) == (160.0,)
+    s = ss.SprintStudySettings(cadences_rpm=tuple(range(60, 250, 10)), models=("standard", "no_activation_dynamics"),
+                               active_state_anchors_rpm=(160.0, 165.0))
+    assert ss._anchors(s) == (160.0,)  # (165 rpm is not a cadence of the study)
     a = ss.point_args(s, "no_activation_dynamics", 160.0)
     near = ss.point_args(s, "no_activation_dynamics", 150.0)
     std = ss.point_args(s, "standard", 160.0)
@@ -748,7 +749,8 @@ def test_an_active_state_anchor_starts_from_the_standard_point_of_its_cadence():
     assert ("no_activation_dynamics", "free") in [t.args for t in ss.warm_up_tasks(s)]
     assert ss._branch_start({"key": "no_activation_dynamics_160rpm", "route": ss.ACTIVE_STATE_ROUTE}) == \
         "no_activation_dynamics_160rpm"
-    assert ss._anchors(ss.SprintStudySettings(cadences_rpm=s.cadences_rpm, models=("no_activation_dynamics",))) == ()
-    assert ss._anchors(ss.SprintStudySettings(cadences_rpm=s.cadences_rpm, active_state_anchors_rpm=())) == ()
+    assert ss._anchors(ss.SprintStudySettings(cadences_rpm=s.cadences_rpm, models=("no_activation_dynamics",),
+                                              active_state_anchors_rpm=(160.0,))) == ()
+    assert ss._anchors(ss.SprintStudySettings(cadences_rpm=s.cadences_rpm)) == ()  # off by default
     with pytest.raises(ValueError, match="active_state_anchors_rpm"):
         ss.SprintStudySettings(active_state_anchors_rpm=(-10.0,))
