@@ -142,6 +142,13 @@ class SprintStudySettings:
     # a split within this many intervals of proportional in every phase is kept as it is (a 10 rpm
     # walk leaves 1-3 intervals of difference per phase; each rebalance costs 5-50 s)
     rebalance_tolerance_intervals: int = 1
+    # in a sweep's first stage (what seeds the neighbours) a point is rebalanced only where a phase
+    # is more than this many intervals from proportional, the rest in its second stage (to
+    # ``rebalance_tolerance_intervals``, before its bound and checks): the first stages of a model
+    # form chains (120 -> 240 rpm, a branch followed back) and each rebalance on them (5-20 s, 110
+    # s of 19 points without activation dynamics in a sweep from scratch) held up the rest of the
+    # chain.  The drift a walk leaves stays bounded by it.  None: the same tolerance in both stages
+    chain_rebalance_tolerance_intervals: int | None = 3
     # a point reached by the free-STIM route is followed back in the sweep: its solved neighbours
     # solved again from it, each kept if its on/off power is higher, and so on outwards
     # (follow_new_branch).  In the sweep from scratch the standard model's walk from 120 rpm stayed
@@ -179,6 +186,9 @@ class SprintStudySettings:
             raise ValueError(f"bound_max_iter must be a whole number >= 1, got {self.bound_max_iter}.")
         if not (isinstance(self.free_route_max_iter, int) and self.free_route_max_iter >= 1):
             raise ValueError(f"free_route_max_iter must be a whole number >= 1, got {self.free_route_max_iter}.")
+        chain = self.chain_rebalance_tolerance_intervals
+        if chain is not None and not (isinstance(chain, int) and chain >= 0):
+            raise ValueError(f"chain_rebalance_tolerance_intervals must be a whole number >= 0 or None, got {chain}.")
         if not (isinstance(self.rebalance_tolerance_intervals, int) and self.rebalance_tolerance_intervals >= 0):
             raise ValueError(f"rebalance_tolerance_intervals must be a whole number >= 0, got "
                              f"{self.rebalance_tolerance_intervals}.")
@@ -351,13 +361,14 @@ def resolve_stored_point(point, max_iter=None, settings=None):
     return prob, prob.solve_on_off_continued(StoredOnOff.from_dict(seed), update_order=False)
 
 
-def _rebalanced(on_off, settings, study):
-    """(on/off to keep, record) after :meth:`IsokineticSprint.rebalance_on_off`: the rebalanced
-    optimum if it converged, else ``on_off`` itself with the failed status on record."""
+def _rebalanced(on_off, settings, study, tolerance=None):
+    """(on/off to keep, record) after :meth:`IsokineticSprint.rebalance_on_off` within ``tolerance``
+    intervals (default ``study.rebalance_tolerance_intervals``): the rebalanced optimum if it
+    converged, else ``on_off`` itself with the failed status on record."""
     t0 = time.perf_counter()
     before = on_off.mesh_report()
     prob = IsokineticSprint(replace(settings, max_iter=study.rebalance_max_iter), on_off.problem.model)
-    tol = study.rebalance_tolerance_intervals
+    tol = study.rebalance_tolerance_intervals if tolerance is None else tolerance
     new = prob.rebalance_on_off(on_off, tolerance=tol)
     record = {"before": dict(before, on_off_power_W=on_off.mean_power_legs), "time_s": None, "guess": REBALANCE_GUESS,
               "tolerance_intervals": tol}
@@ -454,7 +465,8 @@ def solve_point(args, seed=None, study: "SprintStudySettings | None" = None, che
     # optimum (cold chain, walk or homotopy, builds included), mesh rebalance, bound, checks
     timing = out["timing_s"] = {"on_off": time.perf_counter() - t0}
     if args.get("balanced_mesh") and not is_smooth(on_off):
-        on_off, out["mesh_rebalance"] = _rebalanced(on_off, settings, study)
+        chain = study.chain_rebalance_tolerance_intervals if checks_apart else None
+        on_off, out["mesh_rebalance"] = _rebalanced(on_off, settings, study, tolerance=chain)
         _log(f"    {args['model']} {args['cadence_rpm']:g} rpm, mesh rebalanced: {out['mesh_rebalance']['status']}")
     out["mesh"] = on_off.mesh_report()
     out.update({"success": True, "status": on_off.status, "on_off_power_W": on_off.mean_power_legs,
@@ -494,6 +506,21 @@ def finish_point(args, point, study: "SprintStudySettings | None" = None):
                                              f"{on_off.status}", time_s=point.get("time_s"))
             return out
     out["timing_s"] = dict(out.get("timing_s") or {}, rebuild=time.perf_counter() - t0)
+    first = out.get("mesh_rebalance") or {}
+    if (args.get("balanced_mesh") and first.get("status") == "already balanced"
+            and first.get("tolerance_intervals", study.rebalance_tolerance_intervals) > study.rebalance_tolerance_intervals):
+        # the first stage kept a split within study.chain_rebalance_tolerance_intervals: now to the
+        # point's own tolerance (a new optimum on the new mesh replaces the first stage's; one whose
+        # split was off by more was rebalanced there, to the same proportional split)
+        new, record = _rebalanced(on_off, settings, study)
+        _log(f"    {args['model']} {args['cadence_rpm']:g} rpm, mesh rebalanced in the second stage: {record['status']}")
+        out["mesh_rebalance"], out["mesh_rebalance_first_stage"] = record, first
+        if new is not on_off:
+            on_off = new
+            out.update({"on_off_power_W": on_off.mean_power_legs, "on_off_seed": StoredOnOff.of(on_off).to_dict(),
+                        "on_off_solve_s": on_off.solve_time, "status": on_off.status, "mesh": on_off.mesh_report()})
+            out.pop("resimulated_on_off_power_W", None)  # (a revisit's, of the old mesh: again below)
+            out.pop("resimulation_failed", None)
     return _bound_and_checks(out, prob, on_off, settings, study, (point.get("time_s") or 0.0) + time.perf_counter() - t0)
 
 
@@ -547,7 +574,8 @@ def _bound_and_checks(out, prob, on_off, settings, study, time_so_far):
         "force_velocity_tail_nodes": on_off.force_velocity_tail_nodes(),
     })
     timing["checks"] = time.perf_counter() - t_part
-    timing["rebalance"] = (out.get("mesh_rebalance") or {}).get("time_s") or 0.0
+    timing["rebalance"] = sum((out.get(k) or {}).get("time_s") or 0.0
+                              for k in ("mesh_rebalance", "mesh_rebalance_first_stage"))
     out["time_s"] = time_so_far + time.perf_counter() - t_start
     free = (f"free {out['free_power_W']:.0f} W" if out["free_power_W"] is not None
             else f"free STIM: {out['free_bound_status']}")

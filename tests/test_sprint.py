@@ -1003,3 +1003,32 @@ def test_the_study_falls_back_to_the_homotopy_where_the_active_state_start_fails
     assert calls == ["active state"] and not sol.success
     with pytest.raises(ValueError, match="no_activation_start"):
         sprint_study.SprintStudySettings(no_activation_start="cold")
+
+
+def test_a_mesh_left_unbalanced_on_the_chain_is_rebalanced_in_the_second_stage():
+    """A sweep's first stage leaves a split within chain_rebalance_tolerance_intervals (here: any),
+    which seeds the neighbours; the second stage rebalances it to rebalance_tolerance_intervals
+    before the bound and checks, and then gives what one stage gives (walk 130 -> 150 rpm from the
+    stored point: 3 intervals in collapsed phases, the largest 10.0 deg; rebalanced 2, 7.6 deg),
+    its first-stage record kept."""
+    from problems import sprint_study
+
+    stored = dict(_stored("standard_130rpm"), key="standard_130rpm")
+    study = sprint_study.SprintStudySettings(cadences_rpm=(150.0,), models=("standard",),
+                                             chain_rebalance_tolerance_intervals=60)
+    args = sprint_study.point_args(study, "standard", 150.0)
+    half = sprint_study.solve_point(args, seed=stored, study=study, checks_apart=True)
+    assert half["success"] and half["mesh_rebalance"]["status"] == "already balanced"
+    assert half["mesh_rebalance"]["tolerance_intervals"] == 60
+    done = sprint_study.finish_point(args, half, study=study)
+    assert done["mesh_rebalance_first_stage"] == half["mesh_rebalance"]
+    assert done["mesh_rebalance"]["tolerance_intervals"] == study.rebalance_tolerance_intervals
+    assert done["mesh_rebalance"]["status"] == "Solve_Succeeded" and "after" in done["mesh_rebalance"]
+    assert done["on_off_power_W"] != half["on_off_power_W"] and done["on_off_seed"] != half["on_off_seed"]
+    whole = sprint_study.solve_point(args, seed=stored, study=study)  # one stage: tolerance 1 at once
+    assert done["mesh_rebalance"]["status"] == whole["mesh_rebalance"]["status"]
+    for k in ("on_off_power_W", "resimulated_on_off_power_W", "free_power_W"):
+        assert done[k] == pytest.approx(whole[k], rel=1e-9), k
+    assert done["timing_s"]["rebalance"] >= done["mesh_rebalance"]["time_s"]
+    with pytest.raises(ValueError, match="chain_rebalance_tolerance_intervals"):
+        sprint_study.SprintStudySettings(chain_rebalance_tolerance_intervals=-1)
