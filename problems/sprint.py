@@ -851,9 +851,10 @@ class IsokineticSprint:
 
     def compile_ahead(self, formulation="on_off"):
         """Build, not solve, a small problem of ``formulation`` ("on_off": phases, "smooth", "free"
-        STIM on a uniform mesh, or the "free_bound" of phases) for this model and compile its node functions into the disk cache
-        of :mod:`ocp.compiled`; any process that builds that formulation later (any cadence, mesh
-        or Hatze rate) loads them instead of compiling (7-12 s a formulation with an empty cache).
+        STIM on a uniform mesh, or the "free_bound" of phases) for this model and compile its node
+        functions into the disk cache of :mod:`ocp.compiled`; any process that builds that
+        formulation later (any cadence, mesh or Hatze rate) loads them instead of compiling (7-12 s
+        a formulation with an empty cache).
         A sweep's idle worker does this while the first point solves alone.  Returns
         ``ocp.compiled.stats``."""
         from ocp import compiled as compiled_functions

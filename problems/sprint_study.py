@@ -113,8 +113,9 @@ class SprintStudySettings:
     # where a point of the model without activation dynamics starts: "neighbour" (continuation in
     # cadence from a solved point of its model, else from the standard model: no_activation_start)
     # or "standard" (always from the standard model's point at the nearest cadence, as
-    # no_activation_start says; with the Hatze-rate homotopy 800-2500 s a point, failed at 110 rpm).  Walks from the 120 rpm phases of this model took 5 rpm steps once
-    # the fibre velocity was scaled by 50 and guesses came from the nodes (solve_on_off_continued)
+    # no_activation_start says; with the Hatze-rate homotopy 800-2500 s a point, failed at 110
+    # rpm).  Walks from the 120 rpm phases of this model took 5 rpm steps once the fibre velocity
+    # was scaled by 50 and guesses came from the nodes (solve_on_off_continued)
     no_activation_from: str = "neighbour"
     # free STIM on the uniform mesh after a smooth on/off point (kind "free_uniform_mesh", capped
     # at 300 iterations): not a bound of smooth on/off, and at 120 rpm it did not converge (~3 min);
@@ -650,9 +651,9 @@ def run_study(settings: SprintStudySettings, out="results/van_soest", executor=N
 
 def _branch_start(point):
     """The key of the point a point's branch was followed from: itself if the free-STIM route
-    reached it, the active-state route started it, or its walk jumped branches (``branch_jump``), else ``branch_of`` (replaced from that
-    branch) or ``on_branch`` (continued from a point of it, as the seed was when it seeded); None
-    for the sweep's first branch."""
+    reached it, the active-state route started it, or its walk jumped branches (``branch_jump``),
+    else ``branch_of`` (replaced from that branch) or ``on_branch`` (continued from a point of it,
+    as the seed was when it seeded); None for the sweep's first branch."""
     if point.get("branch_of"):
         return point["branch_of"]
     if point.get("route") in (FREE_ROUTE, ACTIVE_STATE_ROUTE) or point.get("branch_jump"):
