@@ -148,8 +148,12 @@ class SprintStudySettings:
     # ``rebalance_tolerance_intervals``, before its bound and checks): the first stages of a model
     # form chains (120 -> 240 rpm, a branch followed back) and each rebalance on them (5-20 s, 110
     # s of 19 points without activation dynamics in a sweep from scratch) held up the rest of the
-    # chain.  The drift a walk leaves stays bounded by it.  None: the same tolerance in both stages
-    chain_rebalance_tolerance_intervals: int | None = 3
+    # chain.  The drift a walk leaves stays bounded by it.  None (the default): the same tolerance
+    # in both stages.  With 3, in one sweep from scratch (2026-12-18, 65c3419), the chain without
+    # activation dynamics 120 -> 220 rpm took 133 s instead of ~220 s, but the sweep took 910 s
+    # (36 of 38): 17 + 18 failed walk steps against 11 + 13 and another branch hunt; one run cannot
+    # tell the mesh's part from IPOPT's path lottery
+    chain_rebalance_tolerance_intervals: int | None = None
     # a point reached by the free-STIM route is followed back in the sweep: its solved neighbours
     # solved again from it, each kept if its on/off power is higher, and so on outwards
     # (follow_new_branch).  In the sweep from scratch the standard model's walk from 120 rpm stayed
