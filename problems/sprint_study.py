@@ -84,7 +84,7 @@ class SprintStudySettings:
     # then on/off (IsokineticSprint.solve_on_off_by_active_state), the homotopy where that fails.
     # The free optimum is reached at once (1489.6-1490.7 W at 120 rpm, 5 s), but it has two bursts
     # in some muscles and the one-burst on/off from it is path-sensitive: 1482.3 W in 16-27 s from
-    # the stored standard point, 1450.1 W or a failure (112 s) from a sweep's cold-chain point,
+    # the stored standard point (with two BLAS threads; with one, out of 2000 iterations), 1450.1 W or a failure (112 s) from a sweep's cold-chain point,
     # against the homotopy's 1491.4 W; at 160 and 200 rpm +0.58 % and +0.30 % above the stored
     # points, at 80 rpm a failure.  Not the default until its on/off is as reliable as the homotopy
     no_activation_start: str = "hatze_rate"
