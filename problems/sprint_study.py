@@ -8,9 +8,9 @@ free STIM and solves on/off from it (the free-STIM route; such a point is often 
 optimum, which the sweep then follows back through the solved points: ``follow_new_branch``).
 Model without activation dynamics: its first point comes from the standard model's on/off at the
 same cadence by the Hatze-rate homotopy (or, with ``no_activation_start="active_state"``, by free
-STIM started at its active state, then on/off), the others by continuation in cadence.  A point's optimum
-seeds its neighbours as soon as it is known; its free-STIM bound and checks follow as a task of
-their own (``finish_point``).
+STIM started at its active state, then on/off), the others by continuation in cadence.  A point's
+optimum seeds its neighbours as soon as it is known; its free-STIM bound and checks follow as a
+task of their own (``finish_point``).
 """
 from __future__ import annotations
 
@@ -84,9 +84,10 @@ class SprintStudySettings:
     # then on/off (IsokineticSprint.solve_on_off_by_active_state), the homotopy where that fails.
     # The free optimum is reached at once (1489.6-1490.7 W at 120 rpm, 5 s), but it has two bursts
     # in some muscles and the one-burst on/off from it is path-sensitive: 1482.3 W in 16-27 s from
-    # the stored standard point (with two BLAS threads; with one, out of 2000 iterations), 1450.1 W or a failure (112 s) from a sweep's cold-chain point,
-    # against the homotopy's 1491.4 W; at 160 and 200 rpm +0.58 % and +0.30 % above the stored
-    # points, at 80 rpm a failure.  Not the default until its on/off is as reliable as the homotopy
+    # the stored standard point (with two BLAS threads; with one, out of 2000 iterations), 1450.1 W
+    # or a failure (112 s) from a sweep's cold-chain point, against the homotopy's 1491.4 W; at 160
+    # and 200 rpm +0.58 % and +0.30 % above the stored points, at 80 rpm a failure.  Not the
+    # default until its on/off is as reliable as the homotopy
     no_activation_start: str = "hatze_rate"
     # cadences [rpm] where a point of the model without activation dynamics also starts from the
     # standard model's point at its cadence, by the active-state route alone (a failure leaves it
@@ -223,8 +224,8 @@ def distance(a, b, no_activation_from="neighbour", anchors_rpm=()):
     of ``anchors_rpm`` (SprintStudySettings.active_state_anchors_rpm) the standard point of that
     cadence comes first."""
     d = abs(a["cadence_rpm"] - b["cadence_rpm"])
-    if (a["model"] == "no_activation_dynamics" and b["model"] == "standard" and d < 1e-9
-            and any(abs(a["cadence_rpm"] - c) < 1e-9 for c in anchors_rpm)):
+    anchor = a["model"] == "no_activation_dynamics" and _among(a["cadence_rpm"], anchors_rpm)
+    if anchor and b["model"] == "standard" and d < 1e-9:
         return 0.0
     if no_activation_from == "standard" and a["model"] == "no_activation_dynamics":
         return d + (0.0 if b["model"] == "standard" else 1e4)
@@ -308,7 +309,7 @@ def _on_off_from_seed(args, settings, seed, study):
         prob, source, steps = continue_on_off(std, stored, study.cadence_step_rpm, log=_log, update_order=False)
         if not source.success:
             return prob, source, steps
-    anchor = not steps and any(abs(args["cadence_rpm"] - c) < 1e-9 for c in study.active_state_anchors_rpm)
+    anchor = not steps and _among(args["cadence_rpm"], study.active_state_anchors_rpm)
     if study.no_activation_start == "active_state" or anchor:
         # (the budget of the free-STIM route: its free STIM took 233-565 iterations, its on/off 84-383)
         prob = IsokineticSprint(replace(full_budget, max_iter=study.free_route_max_iter))
@@ -786,7 +787,11 @@ def _anchors(settings):
     solves both models."""
     if not {"standard", "no_activation_dynamics"} <= set(settings.models):
         return ()
-    return tuple(c for c in settings.active_state_anchors_rpm if any(abs(c - x) < 1e-9 for x in settings.cadences_rpm))
+    return tuple(c for c in settings.active_state_anchors_rpm if _among(c, settings.cadences_rpm))
+
+
+def _among(cadence_rpm, cadences_rpm):
+    return any(abs(cadence_rpm - c) < 1e-9 for c in cadences_rpm)
 
 
 def first_points(points, anchors_rpm=()):
@@ -799,7 +804,7 @@ def first_points(points, anchors_rpm=()):
         if m not in nearest or d < nearest[m][0]:
             nearest[m] = (d, key)
     more = [key for key, args in points if args["model"] == "no_activation_dynamics"
-            and any(abs(args["cadence_rpm"] - c) < 1e-9 for c in anchors_rpm)]
+            and _among(args["cadence_rpm"], anchors_rpm)]
     return [key for _, key in nearest.values()] + [k for k in more if k not in [v[1] for v in nearest.values()]]
 
 
