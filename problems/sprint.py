@@ -947,13 +947,7 @@ class IsokineticSprint:
         declared = self.simulated_guess(angles_of_events(events, P, self.model.names), _foot_motion_of(free))
         ocp = self.build_on_off(events, guess=declared, intervals=n)
         ocp.lift_phase_times = False  # a rough start, as in solve_on_off
-        on_off = self._update_order(self._solve("on_off", ocp, solver=self.seeded_solver))
-        if not on_off.success or n == self.settings.intervals:
-            return free, on_off
-        fine = self.rebalance_on_off(on_off, self.settings.intervals)
-        fine.stages = [dict(on_off.summary(), intervals=n, order_updates=len(on_off.order_history))] + fine.stages
-        fine.order_history = on_off.order_history
-        return free, fine
+        return free, self._onto_fine_mesh(self._update_order(self._solve("on_off", ocp, solver=self.seeded_solver)), n)
 
     def events_from_free(self, free: "SprintSolution"):
         from .workloop import _longest_on_interval
@@ -1165,7 +1159,12 @@ class IsokineticSprint:
         iterations (62 s); this way 35 iterations on 30 and the two stages (28 s in all), 1099.7 W.
         ``solver``: of the coarse solve (default ``seeded_solver``)."""
         n = self.settings.cold_intervals or self.settings.intervals
-        on_off = self.solve_on_off(free, intervals=n, solver=solver)
+        return self._onto_fine_mesh(self.solve_on_off(free, intervals=n, solver=solver), n)
+
+    def _onto_fine_mesh(self, on_off, n):
+        """An on/off optimum solved on ``n`` (coarse) intervals, solved again on ``intervals`` split
+        in proportion to its phases; its summary leads the result's ``stages``.  A failed one, or
+        one where ``n`` is ``intervals``, is returned as it is."""
         if not on_off.success or n == self.settings.intervals:
             return on_off
         fine = self.rebalance_on_off(on_off, self.settings.intervals)  # another total: always solved
