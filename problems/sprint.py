@@ -1185,7 +1185,7 @@ class IsokineticSprint:
 
 def continue_on_off(settings: SprintSettings, source, step_rpm=5.0, model=None, log=None, min_step_rpm=None,
                     update_order=True, smooth_step_rpm=None, hard_switches=False, conversion_settings=None,
-                    retry_held=False):
+                    retry_held=False, branch_change_max_iter=None, branch_change_gain_per_rpm=0.02):
     """On/off at ``settings.cadence_rpm`` by continuation in cadence from ``source`` (an on/off
     SprintSolution or StoredOnOff at another cadence) in steps of at most ``step_rpm``, halved
     after a failed step down to ``min_step_rpm`` (default step / 8; smooth switches: down to
@@ -1207,7 +1207,17 @@ def continue_on_off(settings: SprintSettings, source, step_rpm=5.0, model=None, 
     first turned into phases at its own cadence (:meth:`IsokineticSprint.solve_on_off_from_smooth`,
     solved with ``conversion_settings``, default ``settings``: it took 581 iterations at 120 rpm)
     and the walk goes on with phases (smooth walks of the model without activation dynamics
-    needed 1.25 rpm steps, a 400-iteration failure between most of them)."""
+    needed 1.25 rpm steps, a 400-iteration failure between most of them).
+    ``branch_change_max_iter``: a failed step of phases whose iterates had gained more mean power
+    than ``branch_change_gain_per_rpm`` per rpm of the step (:meth:`SprintSolution.power_change_over_solve`)
+    is solved once more with this budget before its step is halved: there the walk has reached the
+    end of its branch and IPOPT is heading for another, higher one.  In sweeps from scratch such
+    steps failed in 300 iterations, were halved down to step / 8 and failed again (7-9 solves, 45-110
+    s a point); with 1500 the first of them converged onto the other branch (220 -> 225 rpm without
+    activation dynamics: +31 % in its first 300 iterations, then converged in 311, 1425 -> 1872 W;
+    230 -> 235 rpm standard: +28 %, converged in 773, 769 -> 1024 W).  A restart from the failed
+    last iterate did not (Error_In_Step_Computation after 120; out of 1500), hence the same solve
+    with the longer budget.  None: off."""
     if not step_rpm > 0:
         raise ValueError(f"step_rpm must be > 0, got {step_rpm}.")
     min_step = step_rpm / 8 if min_step_rpm is None else min_step_rpm
@@ -1246,6 +1256,17 @@ def continue_on_off(settings: SprintSettings, source, step_rpm=5.0, model=None, 
         steps.append(info)
         if log:
             log(f"    on/off {c_next:g} rpm from {c:g}: {sol.status}")
+        gain = None if sol.success or is_smooth(source) or not branch_change_max_iter else sol.power_change_over_solve()
+        if gain is not None and gain > branch_change_gain_per_rpm * abs(c_next - c):
+            longer = IsokineticSprint(replace(settings, cadence_rpm=float(c_next), max_iter=branch_change_max_iter), model)
+            again = longer.solve_on_off_continued(source, update_order=update_order and last)
+            steps.append(dict(again.summary(), cadence_rpm=float(c_next), from_rpm=float(c), branch_change=True,
+                              failed_iterate_power_change=gain))
+            if log:
+                log(f"    on/off {c_next:g} rpm from {c:g}: its iterates gained {gain:+.0%}, towards another branch; "
+                    f"again with {branch_change_max_iter} iterations: {again.status}")
+            if again.success:
+                prob, sol = longer, again
         if sol.success:
             source, c = sol, c_next
             if abs(c - target) < 1e-9:
@@ -2058,6 +2079,15 @@ class SprintSolution:
             M[:, j] = (prob.integrate_exact(x, segs)[0][:dim] - f0[:dim]) / h
         mu = np.linalg.eigvals(M)
         return mu[np.argsort(-np.abs(mu))]
+
+    def power_change_over_solve(self):
+        """Relative change of the mean crank power from IPOPT's first iterate to its last (from
+        its iteration record; None without one): for a failed solve, where its iterates were
+        heading, not an optimum."""
+        obj = (self.solution.stats.get("iterations") or {}).get("obj") if self.solution is not None else None
+        if not obj or not obj[0] < 0:  # (IPOPT minimises -power / scale)
+            return None
+        return float(obj[-1]) / float(obj[0]) - 1.0
 
     def summary(self):
         s = self.solution

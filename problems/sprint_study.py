@@ -166,6 +166,12 @@ class SprintStudySettings:
     # the free-STIM route (None: off).  Along a branch the power changes by at most ~1.2 % per
     # rpm; in a sweep from scratch without activation dynamics 220 -> 230 rpm gained 3.6 % per rpm
     branch_jump_per_rpm: float | None = 0.02
+    # a failed walk step whose iterates gained more than ``branch_jump_per_rpm`` per rpm is solved
+    # once more with this many IPOPT iterations (continue_on_off's ``branch_change_max_iter``): the
+    # walk is at the end of its branch, IPOPT heading for a higher one (None: off).  The walks of the
+    # sweeps from scratch ended there, halving their steps 7-9 times (45-110 s a point); given 1500
+    # the first such step converged onto the other branch in 311 and 773 iterations (both models)
+    branch_change_max_iter: int | None = 1500
     # IPOPT's wall time [s] of any one solve of a point (SprintSettings.max_wall_time_s; None: no
     # cap).  A safety net, not a budget: it bounds solves whose iterations turn slow (the free-STIM
     # route's on/off solve at 240 rpm in a sweep from scratch of 2026-12-17: over 1 s an iteration,
@@ -198,6 +204,9 @@ class SprintStudySettings:
         if not (isinstance(self.rebalance_tolerance_intervals, int) and self.rebalance_tolerance_intervals >= 0):
             raise ValueError(f"rebalance_tolerance_intervals must be a whole number >= 0, got "
                              f"{self.rebalance_tolerance_intervals}.")
+        if self.branch_change_max_iter is not None and not (isinstance(self.branch_change_max_iter, int)
+                                                            and self.branch_change_max_iter >= 1):
+            raise ValueError(f"branch_change_max_iter must be a whole number >= 1 or None, got {self.branch_change_max_iter}.")
         if self.branch_jump_per_rpm is not None and not self.branch_jump_per_rpm > 0:
             raise ValueError(f"branch_jump_per_rpm must be > 0 or None, got {self.branch_jump_per_rpm}.")
         if self.solve_wall_time_s is not None and not self.solve_wall_time_s > 0:
@@ -298,7 +307,9 @@ def _on_off_from_seed(args, settings, seed, study):
     if seed["model"] == args["model"]:
         return continue_on_off(settings, stored, study.cadence_step_rpm, log=_log, update_order=study.order_update,
                                smooth_step_rpm=study.smooth_cadence_step_rpm, hard_switches=study.hard_switches,
-                               conversion_settings=full_budget)
+                               conversion_settings=full_budget, branch_change_gain_per_rpm=study.branch_jump_per_rpm,
+                               branch_change_max_iter=(study.branch_change_max_iter
+                                                       if study.branch_jump_per_rpm is not None else None))
     if seed["model"] != "standard" or args["model"] != "no_activation_dynamics":
         return None
     # standard -> no activation dynamics: cadence first (standard model), then the Hatze-rate homotopy

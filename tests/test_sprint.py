@@ -474,6 +474,61 @@ def test_a_failed_last_step_is_halved_not_tried_again(monkeypatch):
         (127.5, 130.0, False), (127.5, 128.75, True), (128.75, 130.0, True)]
 
 
+def test_a_failed_step_heading_for_another_branch_gets_the_longer_budget(monkeypatch):
+    """A failed step whose iterates gained more power than the threshold per rpm is solved once
+    more with ``branch_change_max_iter`` (it converges there: the other branch), before any
+    halving; one that gained less, or with the rule off, is halved as before (stand-ins that
+    converge only with the longer budget or on steps of at most 2.5 rpm)."""
+    from types import SimpleNamespace
+
+    from problems import sprint
+
+    class Stand:
+        kind = "on_off"
+
+        def __init__(self, cadence, success=True, gain=None):
+            self.cadence_rpm, self.success, self.gain = cadence, success, gain
+            self.status = "Solve_Succeeded" if success else "Maximum_Iterations_Exceeded"
+            self.solution = SimpleNamespace(phases=[SimpleNamespace(duration=0.1)])
+
+        def summary(self):
+            return {"formulation": self.kind, "success": self.success}
+
+        def power_change_over_solve(self):
+            return self.gain
+
+    def walk(gain, **kw):
+        def solve(prob, source, update_order=True):
+            ok = prob.settings.max_iter >= 1500 or abs(prob.settings.cadence_rpm - source.cadence_rpm) <= 2.5
+            return Stand(prob.settings.cadence_rpm, ok, None if ok else gain)
+        monkeypatch.setattr(sprint.IsokineticSprint, "solve_on_off_continued", solve)
+        prob, sol, steps = sprint.continue_on_off(SprintSettings(cadence_rpm=125.0, max_iter=300), Stand(120.0), 5.0, **kw)
+        assert sol.success and prob.settings.cadence_rpm == 125.0
+        return prob.settings.max_iter, [(s["from_rpm"], s["cadence_rpm"], s["success"], s.get("branch_change", False))
+                                        for s in steps]
+
+    assert walk(0.12, branch_change_max_iter=1500) == (1500, [(120.0, 125.0, False, False), (120.0, 125.0, True, True)])
+    halved = (300, [(120.0, 125.0, False, False), (120.0, 122.5, True, False), (122.5, 125.0, True, False)])
+    assert walk(0.08, branch_change_max_iter=1500) == halved  # (0.02 per rpm x 5 rpm = 0.10)
+    assert walk(0.12) == halved
+
+
+def test_the_power_change_over_a_solve_is_read_from_ipopts_record():
+    """power_change_over_solve: the last iterate's mean power against the first's, from IPOPT's
+    objective record (-power / scale), also for a failed solve; None without a record."""
+    from types import SimpleNamespace
+
+    from problems.sprint import SprintSolution
+
+    def of(obj):
+        return SprintSolution("on_off", None, None, SimpleNamespace(stats={"iterations": {"obj": obj}}, success=False,
+                                                                 status="Maximum_Iterations_Exceeded"), 0.0)
+
+    assert of([-1.459, -1.40, -1.872]).power_change_over_solve() == pytest.approx(1.872 / 1.459 - 1.0)
+    assert of([]).power_change_over_solve() is None
+    assert of([0.5, -1.0]).power_change_over_solve() is None
+
+
 def test_stored_seed_carries_the_multipliers(solved):
     """A neighbour in another process starts from the optimum's multipliers too (warm start)."""
     import json
@@ -784,6 +839,8 @@ def test_the_free_stim_route_caps_its_on_off_solve(monkeypatch):
     assert seen["solvers"] == [0, None]
     with pytest.raises(ValueError, match="free_route_max_iter"):
         sprint_study.SprintStudySettings(free_route_max_iter=0)
+    with pytest.raises(ValueError, match="branch_change_max_iter"):
+        sprint_study.SprintStudySettings(branch_change_max_iter=0)
 
 
 def test_a_solve_past_its_wall_time_is_reported_failed():
