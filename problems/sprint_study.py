@@ -450,7 +450,8 @@ def solve_point(args, seed=None, study: "SprintStudySettings | None" = None, che
                        time_s=time.perf_counter() - t0)
             return out
         if route == "continued" and seed["model"] == args["model"] and not itself and not seed.get("follows_branch"):
-            jump = branch_jump(seed, args["cadence_rpm"], on_off.mean_power_legs, study.branch_jump_per_rpm)
+            jump = branch_jump(seed, args["cadence_rpm"], on_off.mean_power_legs, study.branch_jump_per_rpm,
+                               steps=steps)
             if jump:
                 out["branch_jump"] = jump
                 _log(f"    {args['model']} {args['cadence_rpm']:g} rpm: {jump['power_change']:+.0%} of its seed's "
@@ -677,17 +678,24 @@ def _branch_start(point):
     return point.get("on_branch")
 
 
-def branch_jump(seed, cadence_rpm, power_W, per_rpm):
+def branch_jump(seed, cadence_rpm, power_W, per_rpm, steps=()):
     """A record of the jump if a walk from ``seed`` (a solved point of the same model) to
-    ``cadence_rpm`` reached more power than the seed's by more than ``per_rpm`` per rpm of the walk
-    (None: off), else None.  Along a branch the power changes by at most ~1.2 % per rpm (60 -> 70
-    rpm, both models); a walk that landed on another branch can gain far more (without activation
-    dynamics 220 -> 230 rpm: 1405 -> 1914 W), and its neighbours may be better there too."""
+    ``cadence_rpm`` reached more power than the seed's by more than ``per_rpm`` per rpm of the walk,
+    or if one of its ``steps`` (continue_on_off's records) converged onto another branch by its
+    longer budget (``branch_change``); None: off, else None.  Along a branch the power changes by at
+    most ~1.2 % per rpm (60 -> 70 rpm, both models); a walk that landed on another branch can gain
+    far more (without activation dynamics 220 -> 230 rpm: 1405 -> 1914 W), and its neighbours may
+    be better there too.  (A walk of 20 rpm whose last 10 jumped gained less per rpm of the whole
+    walk: 210 -> 230 rpm, 1481 -> 1885 W, 1.4 % per rpm.)"""
     d = abs(float(cadence_rpm) - float(seed["cadence_rpm"]))
     change = power_W / seed["on_off_power_W"] - 1.0
-    if per_rpm is None or d <= 0 or change <= per_rpm * d:
+    changed = [s for s in steps or () if s.get("branch_change") and s.get("success")]
+    if per_rpm is None or d <= 0 or (change <= per_rpm * d and not changed):
         return None
-    return {"from": seed.get("key"), "power_change": change, "cadence_change_rpm": d, "threshold_per_rpm": per_rpm}
+    out = {"from": seed.get("key"), "power_change": change, "cadence_change_rpm": d, "threshold_per_rpm": per_rpm}
+    if changed:
+        out["branch_change_at_rpm"] = changed[0]["cadence_rpm"]
+    return out
 
 
 def follow_new_branch(key, point, results, grid):
@@ -719,6 +727,11 @@ def follow_new_branch(key, point, results, grid):
             continue
         if start is not None and _branch_start(nb) != start and away(j, start, i):
             out.append((k2, dict(point, branch_of=start, follows_branch=True)))
+        elif point.get("success") and not nb.get("success"):
+            # a failed neighbour from this point, on this point's branch (None: the first): in a
+            # sweep from scratch the walk 120 -> 130 rpm without activation dynamics failed where
+            # the walk to 140 passed 130 (127.5 -> 132.5 rpm), and 130 was never tried from 140
+            out.append((k2, dict(point, branch_of=start, follows_branch=True)))
         s2 = _branch_start(nb) if nb.get("success") else None
         if s2 is not None and s2 != start and away(i, s2, j):
             out.append((key, dict(nb, branch_of=s2, follows_branch=True)))
@@ -743,7 +756,7 @@ def accept_branch(new, old, seed):
         return None
     if old and old.get("success") and _leaves_its_cycle(new, old):
         return None  # the branch is not followed past it
-    out = dict(new, branch_of=seed["branch_of"])
+    out = dict(new, branch_of=seed["branch_of"])  # (None: a failed point solved from the first branch)
     if old and old.get("success"):
         out["other_branch"] = _replaced_summary(old)
     return out

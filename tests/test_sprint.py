@@ -511,6 +511,16 @@ def test_a_failed_step_heading_for_another_branch_gets_the_longer_budget(monkeyp
     halved = (300, [(120.0, 125.0, False, False), (120.0, 122.5, True, False), (122.5, 125.0, True, False)])
     assert walk(0.08, branch_change_max_iter=1500) == halved  # (0.02 per rpm x 5 rpm = 0.10)
     assert walk(0.12) == halved
+    # the threshold is of the full step: a halved step that fails with 8 % is halved again
+    def solve(prob, source, update_order=True):
+        d = abs(prob.settings.cadence_rpm - source.cadence_rpm)
+        ok = d <= 1.25 or prob.settings.max_iter >= 1500 and d > 2.5
+        return Stand(prob.settings.cadence_rpm, ok, None if ok else (0.12 if d > 2.5 else 0.08))
+    monkeypatch.setattr(sprint.IsokineticSprint, "solve_on_off_continued", solve)
+    prob, sol, steps = sprint.continue_on_off(SprintSettings(cadence_rpm=122.5, max_iter=300), Stand(120.0), 5.0,
+                                              branch_change_max_iter=1500)
+    assert [(s["cadence_rpm"], s["success"], s.get("branch_change", False)) for s in steps] == [
+        (122.5, False, False), (121.25, True, False), (122.5, True, False)]
 
 
 def test_the_power_change_over_a_solve_is_read_from_ipopts_record():

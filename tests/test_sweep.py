@@ -709,6 +709,15 @@ def test_the_sprint_follows_a_point_of_the_free_stim_route_back():
     asked = follow_new_branch("standard_190rpm", failed, dict(results, standard_190rpm=failed), grid)
     assert [(k, s["key"], s["branch_of"]) for k, s in asked] == [
         ("standard_190rpm", "standard_180rpm", "standard_180rpm"), ("standard_190rpm", "standard_200rpm", "standard_200rpm")]
+    # a solved point of the first branch asks for a failed neighbour from itself, on its branch
+    # (branch_of None: the retried point, once accepted, is of the first branch and leads nowhere)
+    results190 = dict(results, standard_190rpm=failed)
+    asked = follow_new_branch("standard_200rpm", results["standard_200rpm"], results190, grid)
+    assert ("standard_190rpm", dict(results["standard_200rpm"], branch_of=None, follows_branch=True)) in asked
+    retried = accept_branch(dict(failed, success=True, on_off_power_W=1000.0, seeded_by="standard_200rpm"), failed,
+                            dict(asked[0][1]))
+    assert retried["branch_of"] is None
+    assert follow_new_branch("standard_190rpm", retried, dict(results190, standard_190rpm=retried), grid) == []
     # a walk that jumped to another branch (more power than its seed by far) is followed back too
     from problems.sprint_study import branch_jump
     seed = pt(210, power=868.0)
@@ -717,6 +726,12 @@ def test_the_sprint_follows_a_point_of_the_free_stim_route_back():
     jump = branch_jump(seed, 220.0, 868.0 * 1.3, 0.02)
     assert jump["from"] == "standard_210rpm" and jump["power_change"] == pytest.approx(0.3)
     assert branch_jump(seed, 220.0, 868.0 * 1.3, None) is None
+    # a walk of 20 rpm whose step onto another branch took the longer budget (continue_on_off's
+    # branch_change) is a jump, however little it gained per rpm of the whole walk
+    changed = [{"cadence_rpm": 215.0, "success": False}, {"cadence_rpm": 215.0, "success": True, "branch_change": True}]
+    assert branch_jump(seed, 230.0, 868.0 * 1.2, 0.02, steps=changed[:1]) is None
+    assert branch_jump(seed, 230.0, 868.0 * 1.2, 0.02, steps=changed)["branch_change_at_rpm"] == 215.0
+    assert branch_jump(seed, 230.0, 868.0 * 1.2, None, steps=changed) is None
     jumped = pt(220, seeded_by="standard_210rpm", power=1128.4, branch_jump=jump)
     around = {p["key"]: p for p in (seed, jumped, pt(230, seeded_by="standard_220rpm", power=700.0))}
     asked = follow_new_branch("standard_220rpm", jumped, around, grid)
