@@ -682,19 +682,32 @@ def branch_jump(seed, cadence_rpm, power_W, per_rpm, steps=()):
     """A record of the jump if a walk from ``seed`` (a solved point of the same model) to
     ``cadence_rpm`` reached more power than the seed's by more than ``per_rpm`` per rpm of the walk,
     or if one of its ``steps`` (continue_on_off's records) converged onto another branch by its
-    longer budget (``branch_change``); None: off, else None.  Along a branch the power changes by at
+    longer budget (``branch_change``) or gained more than ``per_rpm`` per rpm of that step; None:
+    off, else None.  Along a branch the power changes by at
     most ~1.2 % per rpm (60 -> 70 rpm, both models); a walk that landed on another branch can gain
     far more (without activation dynamics 220 -> 230 rpm: 1405 -> 1914 W), and its neighbours may
     be better there too.  (A walk of 20 rpm whose last 10 jumped gained less per rpm of the whole
     walk: 210 -> 230 rpm, 1481 -> 1885 W, 1.4 % per rpm.)"""
     d = abs(float(cadence_rpm) - float(seed["cadence_rpm"]))
     change = power_W / seed["on_off_power_W"] - 1.0
-    changed = [s for s in steps or () if s.get("branch_change") and s.get("success")]
-    if per_rpm is None or d <= 0 or (change <= per_rpm * d and not changed):
+    if per_rpm is None or d <= 0:
+        return None
+    # step by step: a 30 rpm walk (200 -> 230 rpm without activation dynamics, 1529 -> 1888 W) that
+    # jumped in one 2.5 rpm step gained 0.8 % per rpm of the whole walk
+    at, last = None, seed["on_off_power_W"]
+    for s in steps or ():
+        if (not s.get("success") or s.get("mean_power_W") is None or s.get("from_rpm") is None
+                or abs(s["cadence_rpm"] - s["from_rpm"]) < 1e-9):  # (not a step in cadence: no slope)
+            continue
+        if s.get("branch_change") or s["mean_power_W"] / last - 1.0 > per_rpm * abs(s["cadence_rpm"] - s["from_rpm"]):
+            at = s["cadence_rpm"]
+            break
+        last = s["mean_power_W"]
+    if change <= per_rpm * d and at is None:
         return None
     out = {"from": seed.get("key"), "power_change": change, "cadence_change_rpm": d, "threshold_per_rpm": per_rpm}
-    if changed:
-        out["branch_change_at_rpm"] = changed[0]["cadence_rpm"]
+    if at is not None:
+        out["jump_at_rpm"] = at
     return out
 
 

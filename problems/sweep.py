@@ -163,16 +163,17 @@ def run_sweep(points, solve_point, folder, executor=None, workers=2, distance=No
         return distance is not None and not solved() and any(st == "solve" for _, st, _, _ in running.values())
 
     def waits(k):
-        """Whether a running point is at most half as far from k as the nearest solved one: k then
-        waits for it as its seed.  (Without it, in the sprint sweep from scratch, a point of the
-        model without activation dynamics whose neighbours of its model were all running would start
-        its own Hatze-rate homotopy from the standard model.  At exactly half, e.g. 240 rpm with 220
-        solved and 230 running, 240 had walked from 220 beside 230, through the same steps: twice
-        the same failures at 225 rpm, 46 s.)"""
+        """Whether a running point is nearer to k than the nearest solved one: k then waits for it
+        as its seed, and the worker takes other work.  (Without it, in the sprint sweep from
+        scratch, a point of the model without activation dynamics whose neighbours of its model
+        were all running would start its own Hatze-rate homotopy from the standard model.  When
+        only a point less than half as far made k wait, 240 rpm walked from 220 beside 230, through
+        the same steps: twice the same failures at 225 rpm, 46 s; and 230 walked 30 rpm from 200
+        beside 210 and 220.)"""
         if distance is None or k in ready or not running:
             return False
         best = seed_distance(k)
-        return any(2.0 * distance(args_of[k], args_of[j]) <= best * (1 + 1e-12) for j, stage, _, _ in running.values()
+        return any(distance(args_of[k], args_of[j]) < best for j, stage, _, _ in running.values()
                    if stage == "solve")
 
     try:

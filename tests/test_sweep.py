@@ -728,10 +728,18 @@ def test_the_sprint_follows_a_point_of_the_free_stim_route_back():
     assert branch_jump(seed, 220.0, 868.0 * 1.3, None) is None
     # a walk of 20 rpm whose step onto another branch took the longer budget (continue_on_off's
     # branch_change) is a jump, however little it gained per rpm of the whole walk
-    changed = [{"cadence_rpm": 215.0, "success": False}, {"cadence_rpm": 215.0, "success": True, "branch_change": True}]
+    def step(a, b, power=None, **kw):
+        return {"from_rpm": a, "cadence_rpm": b, "success": power is not None, "mean_power_W": power, **kw}
+    changed = [step(210.0, 215.0), step(210.0, 215.0, 868.0 * 1.01, branch_change=True),
+               step(215.0, 220.0, 868.0 * 1.1), step(220.0, 230.0, 868.0 * 1.2)]
     assert branch_jump(seed, 230.0, 868.0 * 1.2, 0.02, steps=changed[:1]) is None
-    assert branch_jump(seed, 230.0, 868.0 * 1.2, 0.02, steps=changed)["branch_change_at_rpm"] == 215.0
+    assert branch_jump(seed, 230.0, 868.0 * 1.2, 0.02, steps=changed)["jump_at_rpm"] == 215.0
     assert branch_jump(seed, 230.0, 868.0 * 1.2, None, steps=changed) is None
+    # or one step that gained more than the threshold per rpm of that step (+10 % over 2.5 rpm)
+    walk = [step(210.0, 210.0, 868.0 * 1.005), step(210.0, 215.0, 868.0 * 1.01), step(215.0, 217.5, 868.0 * 1.12),
+            step(217.5, 230.0, 868.0 * 1.2)]
+    assert branch_jump(seed, 230.0, 868.0 * 1.2, 0.02, steps=walk)["jump_at_rpm"] == 217.5
+    assert branch_jump(seed, 230.0, 868.0 * 1.2, 0.02, steps=walk[:2] + [step(215.0, 230.0, 868.0 * 1.2)]) is None
     jumped = pt(220, seeded_by="standard_210rpm", power=1128.4, branch_jump=jump)
     around = {p["key"]: p for p in (seed, jumped, pt(230, seeded_by="standard_220rpm", power=700.0))}
     asked = follow_new_branch("standard_220rpm", jumped, around, grid)
