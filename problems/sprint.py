@@ -1254,10 +1254,13 @@ def continue_on_off(settings: SprintSettings, source, step_rpm=5.0, model=None, 
             info["stages"] = sol.stages
         if sol.success and not is_smooth(sol):
             info["shortest_phase_of_cycle"] = min(ps.duration for ps in sol.solution.phases) / prob.period
+        gain = None if sol.success or is_smooth(source) else sol.power_change_over_solve()
+        if gain is not None:  # where the failed step's iterates were heading (kept for every failure)
+            info["failed_iterate_power_change"] = gain
         steps.append(info)
         if log:
             log(f"    on/off {c_next:g} rpm from {c:g}: {sol.status}")
-        gain = None if sol.success or is_smooth(source) or not branch_change_max_iter else sol.power_change_over_solve()
+        gain = gain if branch_change_max_iter else None
         # (per rpm of the walk's full step, not of the step taken: halved steps had their own small
         # failures, e.g. +3 % over 0.625 rpm at 199.4 rpm, standard, whose longer solve failed in 50 s)
         if gain is not None and gain > branch_change_gain_per_rpm * cap:

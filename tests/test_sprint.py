@@ -465,6 +465,9 @@ def test_a_failed_last_step_is_halved_not_tried_again(monkeypatch):
         def summary(self):
             return {"formulation": self.kind, "success": self.success}
 
+        def power_change_over_solve(self):
+            return None
+
     monkeypatch.setattr(sprint.IsokineticSprint, "solve_on_off_continued",
                         lambda prob, source, update_order=True: Stand(
                             prob.settings.cadence_rpm, abs(prob.settings.cadence_rpm - source.cadence_rpm) <= 2.0))
