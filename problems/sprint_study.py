@@ -168,8 +168,8 @@ class SprintStudySettings:
     # the free-STIM route (None: off).  Along a branch the power changes by at most ~1.2 % per
     # rpm; in a sweep from scratch without activation dynamics 220 -> 230 rpm gained 3.6 % per rpm
     branch_jump_per_rpm: float | None = 0.02
-    # a failed walk step whose iterates gained more than ``branch_jump_per_rpm`` per rpm is solved
-    # once more with this many IPOPT iterations (continue_on_off's ``branch_change_max_iter``): the
+    # a failed walk step whose iterates gained more than ``branch_jump_per_rpm`` per rpm of a full
+    # step (``cadence_step_rpm``: 10 %) is solved once more with this many IPOPT iterations (continue_on_off's ``branch_change_max_iter``): the
     # walk is at the end of its branch, IPOPT heading for a higher one (None: off).  The walks of the
     # sweeps from scratch ended there, halving their steps 7-9 times (45-110 s a point); given 1500
     # the first such step converged onto the other branch in 311 and 773 iterations (both models)

@@ -149,10 +149,19 @@ def run_sweep(points, solve_point, folder, executor=None, workers=2, distance=No
 
     early = set(first or ())
 
-    def order(pending):  # points with their seed at hand first, then ``first``, then the nearest-seeded
+    def order(pending):
+        """Points with their seed at hand first, then ``first``, then those that more pending points
+        would be seeded by (the longest chain first), then the nearest-seeded.  (By distance alone,
+        in the sprint sweep from scratch the walk down 100 -> 60 rpm without activation dynamics,
+        5 points, went before 140 rpm, whose walk up leads to 10 points and a branch followed back:
+        ~60 s later at the end.)"""
         if distance is None or not solved():  # the anchor stays the first of ``points``
             return sorted(pending, key=lambda k: k not in ready)
-        return sorted(pending, key=lambda k: (k not in ready, k not in early, seed_distance(k)))
+        near = {j: seed_distance(j) for j in pending}
+
+        def dependents(k):  # pending points nearer to k than to any solved point
+            return sum(1 for j in pending if j != k and distance(args_of[j], args_of[k]) < near[j])
+        return sorted(pending, key=lambda k: (k not in ready, k not in early, -dependents(k), near[k]))
 
     def seed_distance(k):  # to the nearest solved point
         return min((distance(args_of[k], args_of_seed[j]) for j in solved()), default=float("inf"))

@@ -526,6 +526,31 @@ def test_a_failed_step_heading_for_another_branch_gets_the_longer_budget(monkeyp
         (122.5, False, False), (121.25, True, False), (122.5, True, False)]
 
 
+def test_at_the_lower_branchs_end_the_walk_changes_to_the_higher_branch():
+    """The model without activation dynamics, from a sweep's lower-branch point at 220 rpm (fixture)
+    to 225 rpm, the sweep's walk settings: the 300-iteration step fails with its iterates heading
+    up by over 10 %, and the longer budget lands on a branch with over 20 % more power (1872 W
+    against 1425 W when measured), which the sweep counts as a jump to follow back."""
+    from pathlib import Path
+
+    from problems.sprint import StoredOnOff, continue_on_off
+    from problems.sprint_study import SprintStudySettings, branch_jump
+
+    seed = json.loads((Path(__file__).parent / "fixtures" / "no_activation_lower_branch_220rpm.json").read_text())
+    study = SprintStudySettings()
+    settings = SprintSettings(cadence_rpm=225.0, activation_dynamics=False, max_iter=study.continuation_max_iter)
+    prob, sol, steps = continue_on_off(settings, StoredOnOff.from_dict(seed["on_off_seed"]), study.cadence_step_rpm,
+                                       update_order=False, branch_change_max_iter=study.branch_change_max_iter,
+                                       branch_change_gain_per_rpm=study.branch_jump_per_rpm)
+    assert sol.success and prob.settings.cadence_rpm == 225.0
+    assert sol.mean_power_legs > 1.2 * seed["on_off_power_W"]
+    if not steps[0]["success"]:  # (as measured; on another path the step may land there at once)
+        assert steps[0]["failed_iterate_power_change"] > 0.1
+        assert steps[1]["branch_change"] and steps[1]["success"] and steps[1]["iterations"] > study.continuation_max_iter
+    jump = branch_jump(seed, 225.0, sol.mean_power_legs, study.branch_jump_per_rpm, steps=steps)
+    assert jump is not None and jump["power_change"] > 0.2
+
+
 def test_the_power_change_over_a_solve_is_read_from_ipopts_record():
     """power_change_over_solve: the last iterate's mean power against the first's, from IPOPT's
     objective record (-power / scale), also for a failed solve; None without a record."""

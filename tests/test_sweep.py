@@ -531,6 +531,24 @@ def test_a_point_waits_for_a_much_closer_seed_that_is_still_running(tmp_path):
     assert seeds["B1"] == seeds["B3"] == "B2"
 
 
+def test_the_longer_chain_goes_first(tmp_path):
+    """After the anchor, the neighbour that more pending points would be seeded by starts first:
+    from x = 3 on 0..9, the walk up (6 points) before the walk down (3 points); on one worker the
+    order of starts is then 3, 4, 5, before 2."""
+    pts = [(f"p{x}", {"x": float(x)}) for x in sorted(range(10), key=lambda x: (abs(x - 3), x))]
+    started = []
+
+    def solve(args, seed):
+        started.append(int(args["x"]))
+        return {"success": True, "status": "ok"}
+
+    with ThreadPoolExecutor(1) as ex:
+        run_sweep(pts, solve, tmp_path, executor=ex, workers=1, distance=lambda a, b: abs(a["x"] - b["x"]),
+                  log=lambda *a: None)
+    assert started[:3] == [3, 4, 5] and sorted(started) == list(range(10))
+    assert started.index(2) > started.index(5)
+
+
 def test_the_first_point_of_the_second_group_starts_before_the_first_groups_walk(tmp_path):
     """``first``: B2 (seeded across groups, the long one) starts as soon as A2 is solved, beside
     A1/A3, not after all of group A; the sprint study names each model's point nearest 120 rpm."""
