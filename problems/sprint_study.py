@@ -140,9 +140,10 @@ class SprintStudySettings:
     # missed by +0.59 %, on the balanced mesh by -0.03 %).  A failed rebalance keeps the point's
     # optimum on its inherited mesh and is recorded (``mesh_rebalance``)
     balanced_mesh: bool = True
-    # (of 97 converged rebalances in five sweeps from scratch, 2026-12-18, no stage took more than
-    # 277 iterations; 22 failed, each at the cap, then 400)
-    rebalance_max_iter: int = 300
+    # (300 was tried, 2026-12-18: of 97 converged rebalances in five earlier sweeps none had taken
+    # more than 277 a stage, but on the branches now followed back one took 329, and in the sweep
+    # with 300, 13 of 19 rebalances without activation dynamics failed, 151 s against 77 s)
+    rebalance_max_iter: int = 400
     # a split within this many intervals of proportional in every phase is kept as it is (a 10 rpm
     # walk leaves 1-3 intervals of difference per phase; each rebalance costs 5-50 s)
     rebalance_tolerance_intervals: int = 1
