@@ -1210,9 +1210,9 @@ def continue_on_off(settings: SprintSettings, source, step_rpm=5.0, model=None, 
     needed 1.25 rpm steps, a 400-iteration failure between most of them).
     ``branch_change_max_iter``: a failed step of phases whose iterates had gained more mean power
     than ``branch_change_gain_per_rpm`` per rpm of a full step (``step_rpm``; 0.02 x 5 rpm: 10 %,
-    :meth:`SprintSolution.power_change_over_solve`)
-    is solved once more with this budget before its step is halved: there the walk has reached the
-    end of its branch and IPOPT is heading for another, higher one.  In sweeps from scratch such
+    :meth:`SprintSolution.power_change_over_solve`) is solved once more with this budget before its
+    step is halved: there the walk has reached the end of its branch and IPOPT is heading for
+    another, higher one.  In sweeps from scratch such
     steps failed in 300 iterations, were halved down to step / 8 and failed again (7-9 solves, 45-110
     s a point); with 1500 the first of them converged onto the other branch (220 -> 225 rpm without
     activation dynamics: +31 % in its first 300 iterations, then converged in 311, 1425 -> 1872 W;
@@ -1260,10 +1260,9 @@ def continue_on_off(settings: SprintSettings, source, step_rpm=5.0, model=None, 
         steps.append(info)
         if log:
             log(f"    on/off {c_next:g} rpm from {c:g}: {sol.status}")
-        gain = gain if branch_change_max_iter else None
         # (per rpm of the walk's full step, not of the step taken: halved steps had their own small
         # failures, e.g. +3 % over 0.625 rpm at 199.4 rpm, standard, whose longer solve failed in 50 s)
-        if gain is not None and gain > branch_change_gain_per_rpm * cap:
+        if branch_change_max_iter and gain is not None and gain > branch_change_gain_per_rpm * cap:
             longer = IsokineticSprint(replace(settings, cadence_rpm=float(c_next), max_iter=branch_change_max_iter), model)
             again = longer.solve_on_off_continued(source, update_order=update_order and last)
             steps.append(dict(again.summary(), cadence_rpm=float(c_next), from_rpm=float(c), branch_change=True,

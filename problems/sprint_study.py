@@ -685,9 +685,9 @@ def branch_jump(seed, cadence_rpm, power_W, per_rpm, steps=()):
     """A record of the jump if a walk from ``seed`` (a solved point of the same model) to
     ``cadence_rpm`` reached more power than the seed's by more than ``per_rpm`` per rpm of the walk,
     or if one of its ``steps`` (continue_on_off's records) converged onto another branch by its
-    longer budget (``branch_change``) or gained more than ``per_rpm`` per rpm of that step; None:
-    off, else None.  Along a branch the power changes by at
-    most ~1.2 % per rpm (60 -> 70 rpm, both models); a walk that landed on another branch can gain
+    longer budget (``branch_change``) or gained more than ``per_rpm`` per rpm of that step (None:
+    off); else None.  Along a branch the power changes by at most ~1.2 % per rpm (60 -> 70 rpm,
+    both models); a walk that landed on another branch can gain
     far more (without activation dynamics 220 -> 230 rpm: 1405 -> 1914 W), and its neighbours may
     be better there too.  (A walk of 20 rpm whose last 10 jumped gained less per rpm of the whole
     walk: 210 -> 230 rpm, 1481 -> 1885 W, 1.4 % per rpm.)"""
