@@ -19,6 +19,12 @@ class SolveFailedError(RuntimeError):
     pass
 
 
+# IPOPT statuses that CasADi reports as a success but that are not an optimum: "Feasible_Point_Found"
+# (a point satisfying the constraints, optimality not checked; CasADi 3.x sets stats["success"]
+# for it).  Seen as the held stage of the sprint's mesh rebalance
+NOT_AN_OPTIMUM = ("Feasible_Point_Found",)
+
+
 def _lagrange_eval(nodes, values, x):
     """Evaluate the interpolating polynomial through (nodes, values[:, i]) at points x."""
     out = np.zeros((values.shape[0], len(x)))
@@ -153,12 +159,15 @@ class PhaseSolution:
 
 
 class Solution:
-    """Result of a solve.  ``success`` is False when IPOPT did not report an optimum."""
+    """Result of a solve.  ``success`` is False when IPOPT did not report an optimum (also where
+    CasADi calls a feasible point a success, NOT_AN_OPTIMUM)."""
 
     def __init__(self, problem, transcription, w, stats, objective, constants_value):
         self.problem = problem
         self.status = stats.get("return_status", "unknown")
-        self.success = bool(stats.get("success", False))
+        self.success = bool(stats.get("success", False)) and self.status not in NOT_AN_OPTIMUM
+        # constraints satisfied, optimum or not: where a feasible point is all a caller needs (a seed)
+        self.feasible = self.success or self.status in NOT_AN_OPTIMUM
         self.iterations = int(stats.get("iter_count", -1))
         self.wall_time = float(stats.get("t_wall_total", np.nan))
         self.stats = stats

@@ -1042,9 +1042,14 @@ class IsokineticSprint:
             stage1 = self._solve("on_off", held, guess=guess(held), solver=self.remesh_solver)
         stage1.stages = []
         if not stage1.success:
-            return stage1
+            if stage1.solution is None or not stage1.solution.feasible:
+                return stage1
+            # IPOPT's feasible point of the held stage (Feasible_Point_Found: the periodic response
+            # to the held switch times, all this stage is for; 3 of the stored rebalances without
+            # activation dynamics) seeds stage 2 as an optimum would; not an optimum itself
+            stage1.solution.unseal()
         out = self._solve("on_off", freed, guess=_SamePhases(stage1.solution, range(len(durations))),
-                          solver=self.warm_solver, multipliers=stage1.multipliers)
+                          solver=self.warm_solver, multipliers=stage1.solution.multipliers)
         out.stages = [dict(stage1.summary(), phase_durations="held")]
         return out
 

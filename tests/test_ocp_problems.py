@@ -3,7 +3,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from ocp import Free, IpoptSolver, OptimalControlProblem, SolveFailedError
+from ocp import Free, IpoptSolver, OptimalControlProblem, Solution, SolveFailedError
 from ocp.simulate import resimulate
 
 
@@ -169,6 +169,22 @@ def test_failed_solve_is_sealed():
 def test_iteration_limit_is_a_failure():
     sol = IpoptSolver(max_iter=1).solve(bang_bang())
     assert not sol.success and sol.status == "Maximum_Iterations_Exceeded"
+
+
+def test_a_feasible_point_is_not_an_optimum():
+    # CasADi reports IPOPT's Feasible_Point_Found with stats["success"] True (seen in the sprint's
+    # rebalance); the Solution must not: sealed, not a success, but marked feasible
+    ocp = bang_bang()
+    solver = IpoptSolver()
+    solved = solver.solve(ocp)
+    assert solved.success and solved.feasible
+    tr, _, _, _ = solver.build(ocp)
+    stats = dict(solved.stats, success=True, return_status="Feasible_Point_Found")
+    sol = Solution(ocp, tr, solved.nlp_vector, stats, solved.objective, tr.constant_values())
+    assert not sol.success and sol.feasible and sol.sealed
+    with pytest.raises(SolveFailedError, match="Feasible_Point_Found"):
+        sol.objective
+    assert sol.unseal().objective == pytest.approx(solved.objective)
 
 
 def test_sample_any_expression_and_dataframe():

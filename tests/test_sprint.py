@@ -220,6 +220,34 @@ def test_a_drifted_mesh_split_is_rebalanced_in_two_stages(solved):
         prob.remesh_on_off(on_off, counts[:-1])
 
 
+def test_a_held_stage_ending_at_a_feasible_point_seeds_the_freed_stage(solved, monkeypatch):
+    """IPOPT ended the held stage of three stored rebalances with Feasible_Point_Found, which
+    CasADi calls a success: that stage is not an optimum (its solution sealed, not a success), yet
+    the periodic response it found seeds stage 2 as an optimum of it would, to the same result."""
+    prob, res = solved
+    on_off = res["on_off"]
+    durations, counts = (np.asarray(a) for a in on_off.phase_layout())
+    skewed = counts.copy()
+    moved = counts[int(np.argmax(durations))] // 2
+    skewed[int(np.argmax(durations))] -= moved
+    skewed[int(np.argmin(durations))] += moved
+    plain = prob.remesh_on_off(on_off, skewed)
+    real = prob._solve
+
+    def feasible_only(kind, ocp, **kw):  # the held stage, as IPOPT ended it there
+        out = real(kind, ocp, **kw)
+        if len(getattr(ocp, "sprint_frozen", ())) == len(ocp.phases):
+            s = out.solution
+            s.status, s.success, s.feasible, s._sealed = "Feasible_Point_Found", False, True, True
+            out.success, out.status = False, s.status
+        return out
+    monkeypatch.setattr(prob, "_solve", feasible_only)
+    drifted = prob.remesh_on_off(on_off, skewed)
+    assert drifted.stages[0]["ipopt_status"] == "Feasible_Point_Found" and not drifted.stages[0]["success"]
+    assert drifted.success, drifted.status
+    assert drifted.mean_power == pytest.approx(plain.mean_power, rel=1e-9)
+
+
 def test_a_remesh_without_activation_dynamics_starts_phase_by_phase():
     """The stored 70 rpm point of the model without activation dynamics solved again on 72
     intervals split over its phases: each new phase is guessed from the same phase of the optimum.
