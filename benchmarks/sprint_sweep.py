@@ -104,6 +104,47 @@ def cold_baseline(cadences, workers, folder, log):
     return wall, [row_of(res[k] or {}, k) for k, _ in points]
 
 
+def _cpu():
+    try:
+        names = [ln.split(":", 1)[1].strip() for ln in Path("/proc/cpuinfo").read_text().splitlines()
+                 if ln.startswith("model name")]
+    except OSError:
+        names = []
+    return {"cpu": names[0] if names else platform.processor() or None, "cores": os.cpu_count()}
+
+
+def machine_speed(repeats=3):
+    """How fast this machine solves the sweep's kind of NLP, for comparing runs across machines (the
+    same code took 694 s on one of these 2-core machines and 1216 s on another): the committed
+    standard 150 rpm point solved at 160 rpm (on/off, 60 intervals, warm start; 89 iterations on
+    2026-12-19), ``repeats`` times in this process; the median IPOPT time per iteration and the
+    median time outside IPOPT (building).  Run after the sweep (its node functions are then
+    compiled)."""
+    from dataclasses import replace
+
+    from problems.sprint import IsokineticSprint, StoredOnOff
+    from problems.sprint_study import _point_settings
+
+    point = load_point(COMMITTED, point_key("standard", 150.0))
+    if not point:
+        return None
+    stored = StoredOnOff.from_dict(point["on_off_seed"])
+    study = SprintStudySettings()
+    settings = replace(_point_settings(point_args(study, "standard", 160.0), study), max_iter=300)
+    runs = []
+    for _ in range(repeats):
+        prob = IsokineticSprint(settings)
+        t0 = time.perf_counter()
+        sol = prob.solve_on_off_continued(stored, update_order=False)
+        total = time.perf_counter() - t0
+        runs.append({"status": sol.status, "iterations": sol.solution.iterations, "ipopt_s": sol.solution.wall_time,
+                     "build_and_solve_s": total})
+    ms = sorted(1e3 * r["ipopt_s"] / max(r["iterations"], 1) for r in runs)[len(runs) // 2]
+    build = sorted(r["build_and_solve_s"] - r["ipopt_s"] for r in runs)[len(runs) // 2]
+    return {"what": "the committed standard 150 rpm point solved at 160 rpm (on/off, warm start), one process",
+            "ipopt_ms_per_iteration": ms, "build_s": build, "runs": runs}
+
+
 def totals(rows):
     keys = ("cold_s", "walk_s", "homotopy_s", "rebalance_s", "bound_s", "checks_s", "failed_steps_s")
     out = {}
@@ -169,10 +210,15 @@ def main(argv=None):
     p.add_argument("--keep", default=None, help="keep the sweep's points in this folder (default: a temporary one)")
     p.add_argument("--out", default="results/benchmarks/sprint_sweep.json")
     p.add_argument("--plot-only", action="store_true", help="redraw the figure from --out")
+    p.add_argument("--speed-only", action="store_true",
+                   help="print this machine's speed on one continued solve (as the benchmark records it) and stop")
     p.add_argument("--warm-compile-cache", action="store_true",
                    help="reuse the compiled node functions of earlier runs (default: an empty cache, so the "
                         "sweep pays for compiling them, as a first run on a new machine does)")
     args = p.parse_args(argv)
+    if args.speed_only:
+        print(json.dumps({**_cpu(), "speed": machine_speed()}, indent=1))
+        return 0
     if args.plot_only:
         plot(json.loads(Path(args.out).read_text()), Path(args.out).with_suffix(".png"))
         return 0
@@ -189,7 +235,10 @@ def main(argv=None):
         os.environ["CYCLINGOCP_COMPILE_CACHE"] = str(work / "compiled")
     try:
         wall, rows = sweep(cadences, models, args.workers, work / "sweep", log)
-        result = {"machine": {"python": platform.python_version(), "platform": platform.platform()},
+        log("machine speed (one continued solve, three times) ...")
+        speed = machine_speed()
+        result = {"machine": {"python": platform.python_version(), "platform": platform.platform(), **_cpu(),
+                              "speed": speed},
                   "date": time.strftime("%Y-%m-%d"), "code": _commit(), "workers": args.workers, "target_s": TARGET_S,
                   "compile_cache": "reused" if args.warm_compile_cache else "empty at the start of the sweep",
                   "sweep": {"cadences_rpm": cadences, "models": models, "points": len(rows),
