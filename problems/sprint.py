@@ -907,7 +907,8 @@ class IsokineticSprint:
         model with the source's power.  Free STIM from there (``cold_intervals``), then on/off as
         the cold chain does it, the muscles simulated under the free optimum's angles along its
         foot motion (:meth:`simulated_guess`; from the free optimum's own states IPOPT ran out of
-        iterations), coarse first.  At 120 rpm from the stored standard point: free 1490.7 W in 336
+        iterations), coarse first; before that (added 2026-12-19), on/off from the free optimum's own
+        cycle without MUMPS's permuting scaling, on the full mesh, then coarse first.  At 120 rpm from the stored standard point: free 1490.7 W in 336
         iterations, on/off 1482.3 W (re-simulated 1481.3 W), 27 s, with two BLAS threads; with one
         (ocp/__init__.py) the same on/off ran out of 2000 iterations; the Hatze-rate homotopy
         (:func:`continue_to_no_activation`) reaches 1491.4 W in 120-230 s.  The free optimum has two
@@ -943,6 +944,16 @@ class IsokineticSprint:
         free = self._solve("free", self.build_free(guess=guess, intervals=n), solver=self.seeded_free_solver)
         if not free.success:
             return free, free.failed_copy("on_off")
+        # first as the standard model's free-STIM route goes (guess: the free optimum's own cycle;
+        # MUMPS without permuting scaling), on the full mesh, then coarse first.  At 200 rpm, from
+        # two standard points (1136.7 and 1156.8 W) the free optimum was 1839.7 and 1838.8 W, and the
+        # full-mesh solve reached 1846.8 W from both (24-29 s) where the simulated-guess solve below
+        # ran out of 600 iterations from both; coarse first converged from one (1846.5 W)
+        for attempt in (lambda: self.solve_on_off(free, solver=self.seeded_unscaled_solver),
+                        lambda: self.solve_on_off_coarse_first(free, solver=self.seeded_unscaled_solver)):
+            tried = attempt()
+            if tried.success:
+                return free, tried
         events = self.events_from_free(free)
         declared = self.simulated_guess(angles_of_events(events, P, self.model.names), _foot_motion_of(free))
         ocp = self.build_on_off(events, guess=declared, intervals=n)

@@ -89,16 +89,18 @@ class SprintStudySettings:
     # and 200 rpm +0.58 % and +0.30 % above the stored points, at 80 rpm a failure.  Not the
     # default until its on/off is as reliable as the homotopy
     no_activation_start: str = "hatze_rate"
-    # cadences [rpm] where a point of the model without activation dynamics also starts from the
+    # cadences [rpm] where the point of the model without activation dynamics starts from the
     # standard model's point at its cadence, by the active-state route alone (a failure leaves it
-    # to its neighbours), as a branch of its own that the sweep follows back (follow_new_branch);
-    # e.g. (160.0,).  From the stored standard points that route reached 1713.8 W at 160 rpm and
-    # 1840.4 W at 200 rpm, the upper branch (stored points 1703.8 and 1834.9 W), which the walk
-    # from 120 rpm reaches only by a jump near 230 rpm and then follows back through 12 points
-    # (~220 s on one worker in a sweep from scratch).  Off by default: in a sweep from scratch the
-    # standard point at 160 rpm is on its lower branch (1228 W; stored 1238 W) and from it the
-    # route's free optimum was 1625.9 W and its on/off ran out of 600 iterations (11 s)
-    active_state_anchors_rpm: tuple = ()
+    # to its neighbours), as a branch of its own that the sweep follows back (follow_new_branch).
+    # The walk from the 120 rpm homotopy point stays on a branch whose vasti switch off at ~128 deg
+    # (with ILI on): in a sweep from scratch of 2026-12-19 it gave 1601 W at 160 and 938 W at 240
+    # rpm against the stored 1704 and 1932 W (vasti off at ~174 deg), a no-act optimal cadence of
+    # 170 instead of 200 rpm; the branch change at its end (branch_change_max_iter) had caught the
+    # upper branch in the sweeps of 2026-12-18 only because a failed step's iterates gained > 10 %
+    # there, and in that sweep they did not.  From two standard points at 200 rpm (1136.7 and
+    # 1156.8 W) the route reached 1846.8 W (24-29 s); at 160 rpm only 1632.3 W (the lower branch's
+    # region).  Empty: no anchor (the walks and the branch change alone)
+    active_state_anchors_rpm: tuple = (200.0,)
     hatze_rate_step: float = 2.0
     # cadence steps [rpm] of walks with smooth switches: for the model without activation dynamics
     # (gamma = c STIM) at 120 -> 130 rpm, 5 rpm steps failed in 400 iterations and 1.25-2.5 rpm
@@ -234,11 +236,16 @@ def distance(a, b, no_activation_from="neighbour", anchors_rpm=()):
     seeds the model without activation dynamics (SprintStudySettings.no_activation_start) only if no
     point of that model is solved, or always with ``no_activation_from="standard"``; at a cadence
     of ``anchors_rpm`` (SprintStudySettings.active_state_anchors_rpm) the standard point of that
-    cadence comes first."""
+    cadence comes first, every other seed after all ordinary ones."""
     d = abs(a["cadence_rpm"] - b["cadence_rpm"])
     anchor = a["model"] == "no_activation_dynamics" and _among(a["cadence_rpm"], anchors_rpm)
     if anchor and b["model"] == "standard" and d < 1e-9:
         return 0.0
+    if anchor:
+        # any other seed after every ordinary one (run_study also makes the anchor wait for the
+        # standard point of its cadence): not a walk of the standard model from 120 rpm and the
+        # Hatze-rate homotopy at the anchor's cadence, nor a walk of 80 rpm
+        return d + 1e6
     if no_activation_from == "standard" and a["model"] == "no_activation_dynamics":
         return d + (0.0 if b["model"] == "standard" else 1e4)
     return d + (0.0 if a["model"] == b["model"] else 1e4)
@@ -644,6 +651,9 @@ def run_study(settings: SprintStudySettings, out="results/van_soest", executor=N
                             log=log, retry_failed=retry_failed, current=is_current, seeds=seeds, neighbours=neighbours,
                             first=first_points(points, _anchors(settings)), finish=partial(finish_point, study=settings),
                             warm_up=warm_up_tasks(settings),
+                            # an anchor starts once the standard point of its cadence is solved (or failed)
+                            after={point_key("no_activation_dynamics", c): [point_key("standard", c)]
+                                   for c in _anchors(settings)},
                             **({"follow_up": partial(follow_new_branch, grid=tuple(sorted(settings.cadences_rpm))),
                                 "accept": accept_branch} if settings.follow_new_branches else {}))
     else:  # already read by stored_points where of this formulation

@@ -52,7 +52,7 @@ def write_point(folder, key, data):
 
 def run_sweep(points, solve_point, folder, executor=None, workers=2, distance=None, log=print, retry_failed=True,
               current=None, seeds=None, neighbours=None, first=(), finish=None, follow_up=None, accept=None,
-              warm_up=()):
+              warm_up=(), after=None):
     """Solve every point not yet solved; returns {key: result dict}.
 
     ``points``: list of (key, args) with a unique string key; ``solve_point(args, seed)`` returns a
@@ -79,7 +79,9 @@ def run_sweep(points, solve_point, folder, executor=None, workers=2, distance=No
     ``warm_up``: callables without arguments, run in order on the workers that the anchor leaves
     idle while it solves alone (e.g. compiling what later points need); their results are only
     logged, and none starts once the anchor is solved (or when there is no anchor: a resumed
-    sweep)."""
+    sweep).
+    ``after``: {key: keys} a point starts only once each of those points is solved or has failed
+    (e.g. the point whose result is its designated seed)."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     if not points:
@@ -179,6 +181,8 @@ def run_sweep(points, solve_point, folder, executor=None, workers=2, distance=No
         only a point less than half as far made k wait, 240 rpm walked from 220 beside 230, through
         the same steps: twice the same failures at 225 rpm, 46 s; and 230 walked 30 rpm from 200
         beside 210 and 220.)"""
+        if any(j in args_of and j not in results for j in (after or {}).get(k, ())):
+            return True
         if distance is None or k in ready or not running:
             return False
         best = seed_distance(k)

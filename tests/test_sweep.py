@@ -531,6 +531,33 @@ def test_a_point_waits_for_a_much_closer_seed_that_is_still_running(tmp_path):
     assert seeds["B1"] == seeds["B3"] == "B2"
 
 
+def test_a_point_starts_only_after_the_points_it_waits_for(tmp_path):
+    """``after``: B4 (the sprint's active-state anchor) starts only once A4 is done, and is then
+    seeded by it; without ``after`` it would start from an earlier point as soon as a worker is
+    free.  A failed A4 releases it too (and it is then seeded by what is nearest)."""
+    import time
+
+    pts = [(f"{g}{x}", {"g": g, "x": float(x)}) for g in "AB" for x in range(5)]
+    for fail in (False, True):
+        seeds, folder = {}, tmp_path / str(fail)
+
+        def solve(args, seed):
+            key = f"{args['g']}{args['x']:g}"
+            time.sleep(0.05)
+            seeds[key] = None if seed is None else seed["key"]
+            return {"success": not (fail and key == "A4"), "status": "ok"}
+
+        def dist(a, b):
+            own = 0.0 if a["g"] == b["g"] else 1e4
+            return 0.0 if (a["g"], b["g"], a["x"], b["x"]) == ("B", "A", 4.0, 4.0) else abs(a["x"] - b["x"]) + own
+
+        with ThreadPoolExecutor(2) as ex:
+            res = run_sweep(pts, solve, folder, executor=ex, workers=2, distance=dist, log=lambda *a: None,
+                            first=["B4"], after={"B4": ["A4"]})
+        assert list(seeds).index("B4") > list(seeds).index("A4")
+        assert (seeds["B4"] == "A4") is not fail and res["B4"]["success"]
+
+
 def test_the_longer_chain_goes_first(tmp_path):
     """After the anchor, the neighbour that more pending points would be seeded by starts first:
     from x = 3 on 0..9, the walk up (6 points) before the walk down (3 points); on one worker the
@@ -772,7 +799,7 @@ def test_an_active_state_anchor_starts_from_the_standard_point_of_its_cadence():
     """At a cadence of active_state_anchors_rpm the point without activation dynamics is seeded by
     the standard point of its cadence before any neighbour of its model, starts early (first
     points) and is a branch of its own (followed back); its free STIM is compiled ahead.  With
-    one model, or with the anchors off (the default), none of this."""
+    one model, or with the anchors off, none of this."""
     from problems import sprint_study as ss
 
     s = ss.SprintStudySettings(cadences_rpm=tuple(range(60, 250, 10)), models=("standard", "no_activation_dynamics"),
@@ -792,6 +819,12 @@ def test_an_active_state_anchor_starts_from_the_standard_point_of_its_cadence():
         "no_activation_dynamics_160rpm"
     assert ss._anchors(ss.SprintStudySettings(cadences_rpm=s.cadences_rpm, models=("no_activation_dynamics",),
                                               active_state_anchors_rpm=(160.0,))) == ()
-    assert ss._anchors(ss.SprintStudySettings(cadences_rpm=s.cadences_rpm)) == ()  # off by default
+    assert ss._anchors(ss.SprintStudySettings(cadences_rpm=s.cadences_rpm)) == (200.0,)  # the default
+    assert ss._anchors(ss.SprintStudySettings(cadences_rpm=s.cadences_rpm, active_state_anchors_rpm=())) == ()
+    # an anchor waits for the standard point of its cadence: any other seed comes after every
+    # ordinary one (without this it started from the standard 120 rpm point, walking that model)
+    std120 = ss.point_args(s, "standard", 120.0)
+    assert ss.distance(a, std120, anchors_rpm=(160.0,)) > ss.distance(other, std120) + 1e5
+    assert ss.distance(a, near, anchors_rpm=(160.0,)) > ss.distance(other, std120)
     with pytest.raises(ValueError, match="active_state_anchors_rpm"):
         ss.SprintStudySettings(active_state_anchors_rpm=(-10.0,))
