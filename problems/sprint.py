@@ -907,10 +907,11 @@ class IsokineticSprint:
         model with the source's power.  Free STIM from there (``cold_intervals``), then on/off as
         the cold chain does it, the muscles simulated under the free optimum's angles along its
         foot motion (:meth:`simulated_guess`; from the free optimum's own states IPOPT ran out of
-        iterations), coarse first; before that (added 2026-12-19), on/off from the free optimum's own
-        cycle without MUMPS's permuting scaling, on the full mesh, then coarse first.  At 120 rpm from the stored standard point: free 1490.7 W in 336
-        iterations, on/off 1482.3 W (re-simulated 1481.3 W), 27 s, with two BLAS threads; with one
-        (ocp/__init__.py) the same on/off ran out of 2000 iterations; the Hatze-rate homotopy
+        iterations), coarse first; before that (added 2026-12-19), on/off from the free optimum's
+        own cycle without MUMPS's permuting scaling, on the full mesh, then coarse first.  At 120
+        rpm from the stored standard point: free 1490.7 W in 336 iterations, on/off 1482.3 W
+        (re-simulated 1481.3 W), 27 s, with two BLAS threads; with one (ocp/__init__.py) the same
+        on/off ran out of 2000 iterations; the Hatze-rate homotopy
         (:func:`continue_to_no_activation`) reaches 1491.4 W in 120-230 s.  The free optimum has two
         bursts in some muscles, and the one-burst on/off from it is path-sensitive: from a sweep's
         cold-chain point at 120 rpm the same free optimum (1489.6 W) led to 1450.1 W (without

@@ -92,7 +92,7 @@ class SprintStudySettings:
     # cadences [rpm] where the point of the model without activation dynamics starts from the
     # standard model's point at its cadence, by the active-state route alone (a failure leaves it
     # to its neighbours), as a branch of its own that the sweep follows back (follow_new_branch).
-    # The walk from the 120 rpm homotopy point stays on a branch whose vasti switch off at ~128 deg
+    # The walk from the 120 rpm homotopy point goes on a branch whose vasti switch off at ~128 deg
     # (with ILI on): in a sweep from scratch of 2026-12-19 it gave 1601 W at 160 and 938 W at 240
     # rpm against the stored 1704 and 1932 W (vasti off at ~174 deg), a no-act optimal cadence of
     # 170 instead of 200 rpm; the branch change at its end (branch_change_max_iter) had caught the

@@ -1061,6 +1061,9 @@ def test_the_bound_without_activation_dynamics_converges_in_the_drive():
     assert np.all(np.isfinite(tr.crank_power_W))
 
 
+# slow (35-60 s): the 120 rpm start by this route is an option, off by default; the route itself
+# is in the default run at 200 rpm (test_the_active_state_route_reaches_the_upper_branch_at_200_rpm)
+@pytest.mark.slow
 def test_the_model_without_activation_dynamics_starts_from_the_standard_active_state():
     """solve_on_off_by_active_state from the stored standard 120 rpm optimum: the standard cycle's
     active state, mapped through the drive, starts free STIM of the model without activation
@@ -1091,6 +1094,24 @@ def test_the_model_without_activation_dynamics_starts_from_the_standard_active_s
         IsokineticSprint(SprintSettings(cadence_rpm=120.0)).solve_on_off_by_active_state(source)
     with pytest.raises(ValueError, match="continue it in cadence"):
         IsokineticSprint(SprintSettings(cadence_rpm=130.0, activation_dynamics=False)).solve_on_off_by_active_state(source)
+
+
+def test_the_active_state_route_reaches_the_upper_branch_at_200_rpm():
+    """The sweep's anchor without activation dynamics (active_state_anchors_rpm = (200,)): from the
+    stored standard 200 rpm optimum the route reaches the upper branch (the stored point: vasti
+    off at ~175 deg, 1834.9 W; the walk from 120 rpm can stay on a branch with them off at ~124
+    deg, 1490 W), its on/off solved from the free optimum's own cycle (the first attempt: 1846.8 W
+    on 2026-12-19, where the simulated-guess solve ran out of 600 iterations)."""
+    from problems.sprint import StoredOnOff
+
+    source = StoredOnOff.from_dict(_stored("standard_200rpm")["on_off_seed"])
+    prob = IsokineticSprint(SprintSettings(cadence_rpm=200.0, activation_dynamics=False, max_iter=600))
+    free, on_off = prob.solve_on_off_by_active_state(source)
+    assert free.success and on_off.success, (free.status, on_off.status)
+    stored = _stored("no_activation_dynamics_200rpm")
+    assert on_off.mean_power_legs > (1 - 1e-2) * stored["on_off_power_W"]
+    assert on_off.on_off_angles()["VAS"][1] == pytest.approx(stored["on_off_deg"]["VAS"][1], abs=10.0)
+    assert on_off.mean_power_legs >= free.mean_power_legs * (1 - 1e-2)  # (the free one is on the coarse mesh)
 
 
 def test_the_study_falls_back_to_the_homotopy_where_the_active_state_start_fails(monkeypatch):
@@ -1137,6 +1158,8 @@ def test_the_study_falls_back_to_the_homotopy_where_the_active_state_start_fails
         sprint_study.SprintStudySettings(no_activation_start="cold")
 
 
+# slow (45-50 s): chain_rebalance_tolerance_intervals is an option, off by default
+@pytest.mark.slow
 def test_a_mesh_left_unbalanced_on_the_chain_is_rebalanced_in_the_second_stage():
     """A sweep's first stage leaves a split within chain_rebalance_tolerance_intervals (here: any),
     which seeds the neighbours; the second stage rebalances it to rebalance_tolerance_intervals
