@@ -236,16 +236,11 @@ def distance(a, b, no_activation_from="neighbour", anchors_rpm=()):
     seeds the model without activation dynamics (SprintStudySettings.no_activation_start) only if no
     point of that model is solved, or always with ``no_activation_from="standard"``; at a cadence
     of ``anchors_rpm`` (SprintStudySettings.active_state_anchors_rpm) the standard point of that
-    cadence comes first, every other seed after all ordinary ones."""
+    cadence comes first (and the anchor waits for it: :func:`anchor_waits`)."""
     d = abs(a["cadence_rpm"] - b["cadence_rpm"])
     anchor = a["model"] == "no_activation_dynamics" and _among(a["cadence_rpm"], anchors_rpm)
     if anchor and b["model"] == "standard" and d < 1e-9:
         return 0.0
-    if anchor:
-        # any other seed after every ordinary one (run_study also makes the anchor wait for the
-        # standard point of its cadence): not a walk of the standard model from 120 rpm and the
-        # Hatze-rate homotopy at the anchor's cadence, nor a walk of 80 rpm
-        return d + 1e6
     if no_activation_from == "standard" and a["model"] == "no_activation_dynamics":
         return d + (0.0 if b["model"] == "standard" else 1e4)
     return d + (0.0 if a["model"] == b["model"] else 1e4)
@@ -651,9 +646,7 @@ def run_study(settings: SprintStudySettings, out="results/van_soest", executor=N
                             log=log, retry_failed=retry_failed, current=is_current, seeds=seeds, neighbours=neighbours,
                             first=first_points(points, _anchors(settings)), finish=partial(finish_point, study=settings),
                             warm_up=warm_up_tasks(settings),
-                            # an anchor starts once the standard point of its cadence is solved (or failed)
-                            after={point_key("no_activation_dynamics", c): [point_key("standard", c)]
-                                   for c in _anchors(settings)},
+                            after=anchor_waits(settings),
                             **({"follow_up": partial(follow_new_branch, grid=tuple(sorted(settings.cadences_rpm))),
                                 "accept": accept_branch} if settings.follow_new_branches else {}))
     else:  # already read by stored_points where of this formulation
@@ -838,6 +831,14 @@ def _anchors(settings):
     if not {"standard", "no_activation_dynamics"} <= set(settings.models):
         return ()
     return tuple(c for c in settings.active_state_anchors_rpm if _among(c, settings.cadences_rpm))
+
+
+def anchor_waits(settings):
+    """``run_sweep``'s ``after``: each active-state anchor starts once the standard point of its
+    cadence is solved (or has failed; then it is seeded as any point is).  Without it, in a sweep
+    from scratch, it started as soon as the standard 120 rpm point was solved, from that point: a
+    walk of the standard model to the anchor's cadence, then the Hatze-rate homotopy there."""
+    return {point_key("no_activation_dynamics", c): [point_key("standard", c)] for c in _anchors(settings)}
 
 
 def _among(cadence_rpm, cadences_rpm):

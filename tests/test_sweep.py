@@ -821,10 +821,8 @@ def test_an_active_state_anchor_starts_from_the_standard_point_of_its_cadence():
                                               active_state_anchors_rpm=(160.0,))) == ()
     assert ss._anchors(ss.SprintStudySettings(cadences_rpm=s.cadences_rpm)) == (200.0,)  # the default
     assert ss._anchors(ss.SprintStudySettings(cadences_rpm=s.cadences_rpm, active_state_anchors_rpm=())) == ()
-    # an anchor waits for the standard point of its cadence: any other seed comes after every
-    # ordinary one (without this it started from the standard 120 rpm point, walking that model)
-    std120 = ss.point_args(s, "standard", 120.0)
-    assert ss.distance(a, std120, anchors_rpm=(160.0,)) > ss.distance(other, std120) + 1e5
-    assert ss.distance(a, near, anchors_rpm=(160.0,)) > ss.distance(other, std120)
+    # an anchor waits for the standard point of its cadence (run_sweep's after=)
+    assert ss.anchor_waits(s) == {"no_activation_dynamics_160rpm": ["standard_160rpm"]}
+    assert ss.anchor_waits(ss.SprintStudySettings(cadences_rpm=s.cadences_rpm, active_state_anchors_rpm=())) == {}
     with pytest.raises(ValueError, match="active_state_anchors_rpm"):
         ss.SprintStudySettings(active_state_anchors_rpm=(-10.0,))
