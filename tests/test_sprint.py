@@ -190,6 +190,18 @@ def test_mesh_doubling(solved):
     assert fine.mean_power == pytest.approx(res["on_off"].mean_power, rel=5e-3)
 
 
+def _skewed_counts(on_off):
+    """The on/off optimum's interval counts per phase, and a skewed split of the same total: half
+    the longest phase's intervals given to the shortest phase, as continuation leaves them."""
+    durations, counts = (np.asarray(a) for a in on_off.phase_layout())
+    skewed = counts.copy()
+    longest, shortest = int(np.argmax(durations)), int(np.argmin(durations))
+    moved = counts[longest] // 2
+    skewed[longest] -= moved
+    skewed[shortest] += moved
+    return counts, skewed
+
+
 def test_a_drifted_mesh_split_is_rebalanced_in_two_stages(solved):
     """The on/off optimum moved onto a skewed split (half the longest phase's intervals given to the
     shortest phase, as continuation leaves them), then rebalanced: intervals in proportion to the
@@ -199,12 +211,7 @@ def test_a_drifted_mesh_split_is_rebalanced_in_two_stages(solved):
 
     prob, res = solved
     on_off = res["on_off"]
-    durations, counts = (np.asarray(a) for a in on_off.phase_layout())
-    skewed = counts.copy()
-    longest, shortest = int(np.argmax(durations)), int(np.argmin(durations))
-    moved = counts[longest] // 2
-    skewed[longest] -= moved
-    skewed[shortest] += moved
+    counts, skewed = _skewed_counts(on_off)
     drifted = prob.remesh_on_off(on_off, skewed)
     assert drifted.success, drifted.status
     assert drifted.phase_layout()[1] == skewed.tolist()
@@ -226,11 +233,7 @@ def test_a_held_stage_ending_at_a_feasible_point_seeds_the_freed_stage(solved, m
     the periodic response it found seeds stage 2 as an optimum of it would, to the same result."""
     prob, res = solved
     on_off = res["on_off"]
-    durations, counts = (np.asarray(a) for a in on_off.phase_layout())
-    skewed = counts.copy()
-    moved = counts[int(np.argmax(durations))] // 2
-    skewed[int(np.argmax(durations))] -= moved
-    skewed[int(np.argmin(durations))] += moved
+    skewed = _skewed_counts(on_off)[1]
     plain = prob.remesh_on_off(on_off, skewed)
     real = prob._solve
 
