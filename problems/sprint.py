@@ -131,6 +131,13 @@ class SprintSettings:
     # MUMPS's permuting scaling in warm-started continuation steps and free-STIM bounds (IPOPT's
     # mumps_permuting_scaling: 0 none, 7 automatic; None: IPOPT's default, 7)
     mumps_permuting_scaling: int | None = 0
+    # IPOPT's second-order corrections (max_soc; None: IPOPT's default, 4) in the free-STIM bounds.
+    # From the 38 committed points (2026-12-19): without them 38 bounds converged in 600 iterations
+    # against 36, in 282 s against 327 s.  (Off in the walk steps too, 97 of 103 steps of -5/+5/+10
+    # rpm converged against 73, in 208 s against 478 s, and a sweep from scratch took 628 s instead
+    # of ~1300 s; but its walks, no longer failing, followed the lower branches: -5..-14 % at 170-240
+    # rpm (standard), -3..-10 % at 130-240 rpm without activation dynamics.  Not taken.)
+    bound_second_order_corrections: int | None = 0
 
     def __post_init__(self):
         if not (np.isfinite(self.cadence_rpm) and self.cadence_rpm > 0):
@@ -141,6 +148,10 @@ class SprintSettings:
             raise ValueError(f"max_wall_time_s must be > 0 [s] or None, got {self.max_wall_time_s}.")
         if self.intervals < 16:
             raise ValueError(f"intervals must be >= 16 (one per on/off phase), got {self.intervals}.")
+        if self.bound_second_order_corrections is not None and not (
+                float(self.bound_second_order_corrections).is_integer() and self.bound_second_order_corrections >= 0):
+            raise ValueError("bound_second_order_corrections must be an integer >= 0 or None (IPOPT's default), "
+                             f"got {self.bound_second_order_corrections!r}.")
         if self.cold_intervals is not None and self.cold_intervals < 16:
             raise ValueError(f"cold_intervals must be >= 16 (one per on/off phase) or None, got {self.cold_intervals}.")
 
@@ -200,9 +211,10 @@ class IsokineticSprint:
         self.remesh_solver = IpoptSolver(symbolic="MX", assembled=fast, compiled=comp, **seeded)
         # the free-STIM bounds too: from 11 stored points without activation dynamics 8 converged in
         # 600 iterations against 4, in 110 s against 151 s; two standard points: the same bounds
+        soc = {} if s.bound_second_order_corrections is None else {"max_soc": int(s.bound_second_order_corrections)}
         self.bound_solver = IpoptSolver(symbolic="MX", assembled=fast, compiled=comp,
                                         **dict(seeded, options={**seeded["options"], "mu_init": s.bound_mu_init,
-                                                                **steps}))
+                                                                **steps, **soc}))
         self.warm_free_solver = IpoptSolver(symbolic="SX", warm_start=True, assembled=fast, compiled=comp,
                                             **dict(seeded, options={**seeded["options"], **warm}))
         # STIM acting on q directly (q jumps to q0 at a switch-off): both force-velocity tails linear

@@ -1038,6 +1038,29 @@ def _stored(key):
     return json.loads((Path(__file__).parent.parent / "results" / "van_soest" / "points" / f"{key}.json").read_text())
 
 
+def test_the_bound_runs_without_second_order_corrections():
+    """SprintSettings.bound_second_order_corrections (0): IPOPT's max_soc in the free-STIM bound
+    alone.  From the stored 190 rpm optimum without activation dynamics the bound ran out of the
+    sweep's 600 iterations with IPOPT's 4 corrections (2026-12-19); without them it converges (333
+    iterations), at or above the on/off power."""
+    from problems.sprint_study import SprintStudySettings, resolve_stored_point
+
+    prob, on_off = resolve_stored_point(_stored("no_activation_dynamics_190rpm"))
+    assert on_off.success
+    capped = IsokineticSprint(replace(prob.settings, max_iter=SprintStudySettings().bound_max_iter), prob.model)
+    assert capped.bound_solver.options["max_soc"] == 0
+    assert all("max_soc" not in sv.options for sv in (capped.solver, capped.warm_solver, capped.seeded_solver,
+                                                       capped.remesh_solver, capped.seeded_free_solver))
+    bound = capped.solve_free_bound(on_off)
+    assert bound.success, bound.status
+    assert bound.mean_power >= on_off.mean_power * (1 - 1e-9)
+    default = IsokineticSprint(replace(prob.settings, bound_second_order_corrections=None), prob.model)
+    assert "max_soc" not in default.bound_solver.options
+    for bad in (-1, 1.5):
+        with pytest.raises(ValueError, match="bound_second_order_corrections"):
+            SprintSettings(bound_second_order_corrections=bad)
+
+
 def test_the_bound_without_activation_dynamics_converges_in_the_drive():
     """The free-STIM bound of the model without activation dynamics, in the drive u (one-to-one
     with STIM; HatzeActivation.drive_of_stim): from the stored 170 rpm optimum it converges within
