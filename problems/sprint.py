@@ -133,8 +133,8 @@ class SprintSettings:
     mumps_permuting_scaling: int | None = 0
     # IPOPT's second-order corrections (max_soc; None: IPOPT's default, 4) in the free-STIM bounds.
     # From the 38 committed points (2026-12-19): without them 38 bounds converged in 600 iterations
-    # against 36, in 282 s against 327 s.  (Off in the walk steps too, 97 of 103 steps of -5/+5/+10
-    # rpm converged against 73, in 208 s against 478 s, and a sweep from scratch took 628 s instead
+    # against 36, in 282 s against 327 s.  (Off in the walk steps too, 102 of 108 steps of -5/+5/+10
+    # rpm converged against 77, in 216 s against 503 s, and a sweep from scratch took 628 s instead
     # of ~1300 s; but its walks, no longer failing, followed the lower branches: -5..-14 % at 170-240
     # rpm (standard), -3..-10 % at 130-240 rpm without activation dynamics.  Not taken.)
     bound_second_order_corrections: int | None = 0
