@@ -149,8 +149,8 @@ class SprintSettings:
         if self.intervals < 16:
             raise ValueError(f"intervals must be >= 16 (one per on/off phase), got {self.intervals}.")
         if self.bound_second_order_corrections is not None and not (
-                float(self.bound_second_order_corrections).is_integer() and self.bound_second_order_corrections >= 0):
-            raise ValueError("bound_second_order_corrections must be an integer >= 0 or None (IPOPT's default), "
+                isinstance(self.bound_second_order_corrections, int) and self.bound_second_order_corrections >= 0):
+            raise ValueError("bound_second_order_corrections must be a whole number >= 0 or None (IPOPT's default), "
                              f"got {self.bound_second_order_corrections!r}.")
         if self.cold_intervals is not None and self.cold_intervals < 16:
             raise ValueError(f"cold_intervals must be >= 16 (one per on/off phase) or None, got {self.cold_intervals}.")
@@ -211,7 +211,7 @@ class IsokineticSprint:
         self.remesh_solver = IpoptSolver(symbolic="MX", assembled=fast, compiled=comp, **seeded)
         # the free-STIM bounds too: from 11 stored points without activation dynamics 8 converged in
         # 600 iterations against 4, in 110 s against 151 s; two standard points: the same bounds
-        soc = {} if s.bound_second_order_corrections is None else {"max_soc": int(s.bound_second_order_corrections)}
+        soc = {} if s.bound_second_order_corrections is None else {"max_soc": s.bound_second_order_corrections}
         self.bound_solver = IpoptSolver(symbolic="MX", assembled=fast, compiled=comp,
                                         **dict(seeded, options={**seeded["options"], "mu_init": s.bound_mu_init,
                                                                 **steps, **soc}))
