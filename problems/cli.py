@@ -58,6 +58,11 @@ def main(argv=None):
                     help="walk the stored point POINT (e.g. no_activation_dynamics_230rpm) through the other "
                          "cadences of --sweep, replacing stored points where it gives more re-simulated power (another "
                          "local optimum), then rewrite the outputs from the stored points")
+    sp.add_argument("--reroute", default=None, metavar="POINT",
+                    help="solve the stored point POINT (e.g. standard_80rpm) again by free STIM at its cadence and "
+                         "on/off from that (another switch order); where it gives more re-simulated power it "
+                         "replaces POINT and is walked through the other cadences of --sweep as --follow-branch does, "
+                         "then the outputs are rewritten from the stored points")
     sp.add_argument("--seed", default=None, metavar="POINT",
                     help="seed every point to solve from the stored point POINT (e.g. standard_200rpm) instead of "
                          "its nearest solved neighbour")
@@ -130,16 +135,21 @@ def main(argv=None):
         except ValueError as exc:
             p.error(str(exc))
         keep = args.skip_failed or args.stored_only
-        if args.follow_branch:
-            from .sprint_study import follow_branch
+        if args.follow_branch and args.reroute:
+            p.error("--follow-branch and --reroute: give one (--reroute follows its own branch)")
+        if args.follow_branch or args.reroute:
+            from .sprint_study import follow_branch, reroute_point
             try:
-                follow_branch(settings, args.follow_branch, args.out)
+                if args.reroute:
+                    reroute_point(settings, args.reroute, args.out)
+                else:
+                    follow_branch(settings, args.follow_branch, args.out)
             except ValueError as exc:
                 p.error(str(exc))
             keep = True  # then the outputs from what is stored
         try:
             summary = run_study(settings, args.out, retry_failed=not keep, seed_key=args.seed,
-                                solve_missing=not (args.stored_only or args.follow_branch))
+                                solve_missing=not (args.stored_only or args.follow_branch or args.reroute))
         except ValueError as exc:
             p.error(str(exc))
         if summary["failed_points"]:

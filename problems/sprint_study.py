@@ -253,6 +253,9 @@ FREE_ROUTE = "continued, then from free STIM walked"
 # a point of the model without activation dynamics from the standard point of its cadence by free
 # STIM started at that point's active state (SprintStudySettings.active_state_anchors_rpm)
 ACTIVE_STATE_ROUTE = "from the standard model's active state"
+# a stored point solved again by free STIM at its own cadence, then on/off from that free optimum
+# (reroute_point): a switch order of its own, so a branch of its own
+REROUTED = "free STIM at its own cadence, then on/off"
 
 
 def formulation(args):
@@ -419,8 +422,11 @@ _solved_here: dict = {}
 _SOLVED_KEPT = 24
 
 
-def solve_point(args, seed=None, study: "SprintStudySettings | None" = None, checks_apart=False):
+def solve_point(args, seed=None, study: "SprintStudySettings | None" = None, checks_apart=False,
+                reroute=False):
     """One (model, cadence): a JSON-serialisable dict with powers, on/off angles and trajectories.
+    ``reroute``: ``seed`` is the stored point itself, solved again by free STIM at its cadence and
+    on/off from that (:func:`reroute_point`) instead of from its own on/off.
     ``checks_apart``: return once the on/off optimum (mesh rebalanced) is known, marked
     ``"finished": False``; its free-STIM bound and checks are then :func:`finish_point`'s, so that
     a sweep's neighbours, which need only the optimum, start without waiting for them."""
@@ -438,14 +444,19 @@ def solve_point(args, seed=None, study: "SprintStudySettings | None" = None, che
     elif seed is not None and seed.get("model") == args["model"] and _branch_start(seed):
         out["on_branch"] = _branch_start(seed)  # continued from a point of another branch (follow_new_branch)
     found = None
+    if reroute and not (itself and seed.get("success") and "on_off_seed" in seed):
+        raise ValueError(f"reroute solves a stored, solved point again from itself: seed {seed and seed.get('key')!r} "
+                         f"is not the solved {point_key(args['model'], args['cadence_rpm'])!r}.")
     if seed is not None and seed.get("success") and "on_off_seed" in seed:
-        found = _on_off_from_seed(args, settings, seed, study)
+        found = (_on_off_by_free_stim(settings, seed, study) if reroute
+                 else _on_off_from_seed(args, settings, seed, study))
     if found is not None:
         prob, on_off, steps = found
-        route = ACTIVE_STATE_ROUTE if steps and steps[-1].get("from_active_state") == "on/off" else "continued"
+        route = (REROUTED if reroute else ACTIVE_STATE_ROUTE if steps and steps[-1].get("from_active_state") == "on/off"
+                 else "continued")
         # (not for a point solved again from another branch: that branch ends where its walk fails)
         if (not on_off.success and study.free_stim_route and seed["model"] == args["model"] == "standard"
-                and not seed.get("follows_branch")):
+                and not seed.get("follows_branch") and not reroute):
             prob, on_off, more = _on_off_by_free_stim(settings, seed, study)
             steps, route = steps + more, FREE_ROUTE
         out["continuation"] = (seed.get("continuation", []) if itself else []) + steps
@@ -674,12 +685,13 @@ def run_study(settings: SprintStudySettings, out="results/van_soest", executor=N
 
 def _branch_start(point):
     """The key of the point a point's branch was followed from: itself if the free-STIM route
-    reached it, the active-state route started it, or its walk jumped branches (``branch_jump``),
+    reached it (after a failed walk, or rerouted: :func:`reroute_point`), the active-state route
+    started it, or its walk jumped branches (``branch_jump``),
     else ``branch_of`` (replaced from that branch) or ``on_branch`` (continued from a point of it,
     as the seed was when it seeded); None for the sweep's first branch."""
     if point.get("branch_of"):
         return point["branch_of"]
-    if point.get("route") in (FREE_ROUTE, ACTIVE_STATE_ROUTE) or point.get("branch_jump"):
+    if point.get("route") in (FREE_ROUTE, ACTIVE_STATE_ROUTE, REROUTED) or point.get("branch_jump"):
         return point.get("key")
     return point.get("on_branch")
 
@@ -917,6 +929,38 @@ def follow_branch(settings: SprintStudySettings, start_key, out="results/van_soe
             replaced.append(key)
             seed = r
     return replaced
+
+
+def reroute_point(settings: SprintStudySettings, key, out="results/van_soest", log=print):
+    """The stored point ``key`` solved again by free STIM at its own cadence, started at its on/off,
+    and on/off from that free optimum in the switch order it gives (:func:`_on_off_by_free_stim`).
+    A walk in cadence keeps its switch order; where that order is trapped (switches that coincide
+    and would gain by exchanging: ``coincident_switches.csv``) this can reach another local optimum.
+    The new point replaces the stored one if its re-simulated power is higher (the old one kept in
+    short under ``other_branch``) and is then walked through the other cadences of ``settings``
+    (:func:`follow_branch`).  Returns the keys replaced.  (Standard model at 80 rpm, from the point
+    of the sweep: 1105.2 -> 1124.8 W in 29 s, free STIM 124 iterations, on/off 18.)"""
+    folder = Path(out) / "points"
+    stored = load_point(folder, key)
+    if not (stored and stored.get("success")):
+        raise ValueError(f"no solved point {key!r} in {folder}: solve it first (cyclingocp sprint --sweep ...).")
+    if stored.get("on_off_seed") is None:
+        raise ValueError(f"{key!r} has no stored on/off optimum (on_off_seed) to start from: solve it again first.")
+    if stored["on_off_seed"].get("formulation", "phases") != "phases":
+        raise ValueError(f"{key!r} has smooth switches: run cyclingocp sprint on it once (turns it into phases), "
+                         f"then reroute it.")
+    r = solve_point(point_args(settings, stored["model"], stored["cadence_rpm"]), seed=dict(stored, key=key),
+                    study=settings, reroute=True)
+    r["key"] = key
+    better = r.get("success") and _exact_power(r) > _exact_power(stored) and not _leaves_its_cycle(r, stored)
+    log(f"  {key} rerouted: " + (f"{_exact_power(r):.1f} W re-simulated" if r.get("success") else r.get("status", "failed"))
+        + f" against the stored {_exact_power(stored):.1f} W" + (": replaces it" if better else ": kept as it was"))
+    if not better:
+        return []
+    r.pop("branch_of", None)  # the start of a branch of its own (_branch_start)
+    r["other_branch"] = _replaced_summary(stored)
+    write_point(folder, key, r)
+    return [key] + follow_branch(settings, key, out, log)
 
 
 def _between_trusted(cadence, grid, trusted):

@@ -36,6 +36,8 @@ def test_workloop_on_a_kinematics_file(tmp_path):
     (["sprint", "--cadence", "0"], "cadence must be > 0"),
     (["sprint", "--sweep", ""], "empty sweep"),
     (["sprint", "--sweep", "240:60:10"], "cannot read sweep"),
+    (["sprint", "--reroute", "standard_80rpm", "--follow-branch", "standard_80rpm"], "give one"),
+    (["sprint", "--reroute", "standard_80rpm"], "no solved point 'standard_80rpm'"),
 ])
 def test_bad_arguments_exit_with_a_message(args, message, capsys, tmp_path):
     with pytest.raises(SystemExit) as exc:

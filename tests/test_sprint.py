@@ -582,6 +582,25 @@ def test_at_the_lower_branchs_end_the_walk_changes_to_the_higher_branch():
     assert jump is not None and jump["power_change"] > 0.2
 
 
+
+@pytest.mark.slow
+def test_rerouting_a_trapped_point_reaches_a_higher_optimum_below_its_bound():
+    """The standard point at 80 rpm the sweep had walked down from 120 rpm (fixture: GLU, GAS and
+    SOL switch on together, its free-STIM bound 2.5 % above it), solved again by free STIM at its
+    cadence and on/off from that (solve_point's reroute, ~45 s with bound and checks): more power in
+    another switch order, re-simulated within 0.5 %, still at most its own free-STIM bound."""
+    from pathlib import Path
+
+    from problems.sprint_study import REROUTED, SprintStudySettings, point_args, solve_point
+
+    seed = json.loads((Path(__file__).parent / "fixtures" / "standard_trapped_80rpm.json").read_text())
+    study = SprintStudySettings()
+    out = solve_point(point_args(study, "standard", 80.0), seed=seed, study=study, reroute=True)
+    assert out["success"] and out["route"] == REROUTED
+    assert out["on_off_power_W"] > 1.01 * seed["on_off_power_W"]
+    assert abs(out["resimulated_on_off_power_W"] / out["on_off_power_W"] - 1.0) < 5e-3
+    assert out["on_off_power_W"] <= out["free_power_W"] * (1.0 + 1e-6)
+
 def test_the_power_change_over_a_solve_is_read_from_ipopts_record():
     """power_change_over_solve: the last iterate's mean power against the first's, from IPOPT's
     objective record (-power / scale), also for a failed solve; None without a record."""

@@ -346,6 +346,57 @@ def test_a_branch_walk_replaces_points_only_where_it_gives_more_power(tmp_path, 
     assert load_point(tmp_path / "points", "standard_140rpm")["on_off_power_W"] == 150.0
 
 
+
+def test_a_rerouted_point_replaces_the_stored_one_only_with_more_power_and_starts_a_branch(tmp_path, monkeypatch):
+    """reroute_point: the point is solved again from itself by the free-STIM route; with more
+    re-simulated power it replaces the stored one (kept in short as the other branch), loses the
+    branch it was on and is followed through the other cadences; with less it is left as it was;
+    an unknown or smooth point is refused by name."""
+    from problems import sprint_study
+    from problems.sweep import load_point, write_point
+
+    def point(c, power, **extra):
+        return {"success": True, "status": "Solve_Succeeded", "model": "standard", "cadence_rpm": c,
+                "on_off_power_W": power, "on_off_seed": {}, "key": f"standard_{c:g}rpm", **extra}
+
+    (tmp_path / "points").mkdir()
+    write_point(tmp_path / "points", "standard_80rpm", point(80.0, 100.0, branch_of="standard_120rpm"))
+    solved, followed = [], []
+
+    def solve(args, seed=None, study=None, reroute=False):
+        solved.append((args["cadence_rpm"], seed["key"], reroute))
+        return point(args["cadence_rpm"], power, branch_of=seed.get("branch_of"), resimulated_on_off_power_W=power)
+
+    monkeypatch.setattr(sprint_study, "solve_point", solve)
+    monkeypatch.setattr(sprint_study, "follow_branch", lambda settings, key, out, log: followed.append(key) or [])
+    settings = sprint_study.SprintStudySettings(cadences_rpm=(70.0, 80.0, 90.0), models=("standard",))
+    power = 99.0
+    assert sprint_study.reroute_point(settings, "standard_80rpm", tmp_path, log=lambda *a: None) == []
+    assert load_point(tmp_path / "points", "standard_80rpm")["on_off_power_W"] == 100.0 and followed == []
+    power = 110.0
+    assert sprint_study.reroute_point(settings, "standard_80rpm", tmp_path, log=lambda *a: None) == ["standard_80rpm"]
+    assert solved == [(80.0, "standard_80rpm", True)] * 2 and followed == ["standard_80rpm"]
+    new = load_point(tmp_path / "points", "standard_80rpm")
+    assert new["on_off_power_W"] == 110.0 and new["other_branch"]["on_off_power_W"] == 100.0
+    assert "branch_of" not in new
+    with pytest.raises(ValueError, match="standard_90rpm"):
+        sprint_study.reroute_point(settings, "standard_90rpm", tmp_path)
+    write_point(tmp_path / "points", "standard_70rpm", point(70.0, 90.0, on_off_seed={"formulation": "smooth"}))
+    with pytest.raises(ValueError, match="smooth switches"):
+        sprint_study.reroute_point(settings, "standard_70rpm", tmp_path)
+    write_point(tmp_path / "points", "standard_90rpm", {k: v for k, v in point(90.0, 90.0).items() if k != "on_off_seed"})
+    with pytest.raises(ValueError, match="on_off_seed"):
+        sprint_study.reroute_point(settings, "standard_90rpm", tmp_path)
+
+
+def test_a_reroute_solves_a_point_again_only_from_itself():
+    from problems.sprint_study import point_args, solve_point, SprintStudySettings
+
+    study = SprintStudySettings()
+    with pytest.raises(ValueError, match="standard_90rpm"):
+        solve_point(point_args(study, "standard", 80.0), seed={"key": "standard_90rpm", "success": True},
+                    study=study, reroute=True)
+
 def test_the_study_solves_a_point_of_another_formulation_again_from_itself(tmp_path, monkeypatch):
     """A stored standard point without a recorded formulation was solved on the bare hyperbolas
     (before 2026-12-16): today's standard model has the force-velocity tails, so run_study solves
