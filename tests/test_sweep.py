@@ -877,3 +877,30 @@ def test_an_active_state_anchor_starts_from_the_standard_point_of_its_cadence():
     assert ss.anchor_waits(ss.SprintStudySettings(cadences_rpm=s.cadences_rpm, active_state_anchors_rpm=())) == {}
     with pytest.raises(ValueError, match="active_state_anchors_rpm"):
         ss.SprintStudySettings(active_state_anchors_rpm=(-10.0,))
+
+
+def test_the_stored_point_tools_can_run_over_some_points_and_replace_only_their_rows(tmp_path, monkeypatch):
+    """tools/stored_point_runs: ``keys`` selects points by name (an unknown one is refused by name),
+    and a run over some points replaces only their rows of the table already written."""
+    from pathlib import Path
+
+    import pandas as pd
+
+    monkeypatch.syspath_prepend(str(Path(__file__).parents[1] / "tools"))
+    from stored_point_runs import point_keys, run_over_points, with_rows_replaced
+
+    (tmp_path / "points").mkdir()
+    for c in (60, 70):
+        (tmp_path / "points" / f"standard_{c}rpm.json").write_text("{}")
+    with pytest.raises(ValueError, match="standard_80rpm"):
+        run_over_points(tmp_path, None, None, 1, keys=["standard_80rpm"])
+    assert point_keys("standard_60rpm,standard_70rpm") == ["standard_60rpm", "standard_70rpm"]
+    assert point_keys(None) is None
+    old = pd.DataFrame({"model": ["standard"] * 3 + ["no_activation_dynamics"], "cadence_rpm": [60, 70, 80, 60],
+                        "power_W": [1.0, 2.0, 3.0, 4.0]})
+    old.to_csv(tmp_path / "t.csv", index=False)
+    new = pd.DataFrame({"model": ["standard"], "cadence_rpm": [70.0], "power_W": [20.0], "extra": ["x"]})
+    merged = with_rows_replaced(new, tmp_path / "t.csv")
+    assert list(zip(merged.model, merged.cadence_rpm, merged.power_W)) == [
+        ("no_activation_dynamics", 60, 4.0), ("standard", 60, 1.0), ("standard", 70, 20.0), ("standard", 80, 3.0)]
+    assert with_rows_replaced(new, tmp_path / "none.csv") is new

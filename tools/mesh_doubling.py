@@ -7,6 +7,7 @@ then freed), each stage capped at ``--max-iter`` IPOPT iterations.  Writes ``mes
 next to the points folder.
 
 Run: .venv/bin/python tools/mesh_doubling.py [--folder results/van_soest] [--workers 2] [--max-iter 400]
+[--points standard_60rpm,...]
 (17 min for the 38 committed points on 2 quiet cores, 24 min with other runs beside it).
 """
 from __future__ import annotations
@@ -15,7 +16,7 @@ import argparse
 import time
 from pathlib import Path
 
-from stored_point_runs import resolved, run_over_points
+from stored_point_runs import point_keys, resolved, run_over_points, with_rows_replaced
 
 
 def doubled(path, max_iter):
@@ -47,9 +48,11 @@ def describe(row):
     return row.get("doubled_status", row["status"])
 
 
-def main(folder="results/van_soest", workers=2, max_iter=400):
+def main(folder="results/van_soest", workers=2, max_iter=400, keys=None):
     folder = Path(folder)
-    table = run_over_points(folder, doubled, describe, workers, max_iter)
+    table = run_over_points(folder, doubled, describe, workers, max_iter, keys=keys)
+    if keys is not None:  # only those rows are new
+        table = with_rows_replaced(table, folder / "mesh_doubling.csv")
     table.to_csv(folder / "mesh_doubling.csv", index=False, float_format="%.6g")
     print(f"wrote {folder / 'mesh_doubling.csv'}")
 
@@ -59,5 +62,7 @@ if __name__ == "__main__":
     ap.add_argument("--folder", default="results/van_soest")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--max-iter", type=int, default=400)
+    ap.add_argument("--points", default=None, help="only these stored points (comma-separated keys, e.g. "
+                    "standard_60rpm,standard_70rpm), their rows replaced in the existing table")
     a = ap.parse_args()
-    main(a.folder, a.workers, a.max_iter)
+    main(a.folder, a.workers, a.max_iter, point_keys(a.points))

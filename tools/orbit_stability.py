@@ -8,7 +8,7 @@ shooting, each phase from the optimum's own state (``resimulate_by_phase``), and
 multipliers of the periodic orbit under the optimal STIM (``cycle_multipliers``).  Writes
 ``orbit_stability.csv`` and ``orbit_stability.png`` next to the points folder.
 
-Run: .venv/bin/python tools/orbit_stability.py [--folder results/van_soest] [--workers 2]
+Run: .venv/bin/python tools/orbit_stability.py [--folder results/van_soest] [--workers 2] [--points standard_60rpm,...]
 (about 8 min for the 38 committed points on 2 quiet cores, 11 min with other runs beside it).
 """
 from __future__ import annotations
@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from stored_point_runs import resolved, run_over_points
+from stored_point_runs import point_keys, resolved, run_over_points, with_rows_replaced
 
 
 def analyse(path):
@@ -75,9 +75,11 @@ def figure(table, out):
     plt.close(fig)
 
 
-def main(folder="results/van_soest", workers=2):
+def main(folder="results/van_soest", workers=2, keys=None):
     folder = Path(folder)
-    table = run_over_points(folder, analyse, describe, workers)
+    table = run_over_points(folder, analyse, describe, workers, keys=keys)
+    if keys is not None:  # only those rows are new
+        table = with_rows_replaced(table, folder / "orbit_stability.csv")
     table.to_csv(folder / "orbit_stability.csv", index=False, float_format="%.6g")
     figure(table.dropna(subset=["largest_floquet_multiplier"]), folder / "orbit_stability.png")
     print(f"wrote {folder / 'orbit_stability.csv'} and orbit_stability.png")
@@ -87,5 +89,7 @@ if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--folder", default="results/van_soest")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--points", default=None, help="only these stored points (comma-separated keys, e.g. "
+                    "standard_60rpm,standard_70rpm), their rows replaced in the existing table")
     a = ap.parse_args()
-    main(a.folder, a.workers)
+    main(a.folder, a.workers, point_keys(a.points))

@@ -24,11 +24,16 @@ def resolved(path, max_iter=None):
     return prob, sol, {"model": d["model"], "cadence_rpm": d["cadence_rpm"], "status": sol.status}, d
 
 
-def run_over_points(folder, analyse, describe, workers=2, *args):
-    """``analyse(path, *args)`` -> row dict (or None) for every point in ``<folder>/points``, in
-    ``workers`` processes; ``describe(row)`` is its progress line.  Returns the rows as a table
-    sorted by model and cadence."""
+def run_over_points(folder, analyse, describe, workers=2, *args, keys=None):
+    """``analyse(path, *args)`` -> row dict (or None) for every point in ``<folder>/points`` (or only
+    the points named in ``keys``, e.g. standard_80rpm), in ``workers`` processes; ``describe(row)``
+    is its progress line.  Returns the rows as a table sorted by model and cadence."""
     paths = sorted((Path(folder) / "points").glob("*.json"))
+    if keys is not None:
+        missing = sorted(set(keys) - {p.stem for p in paths})
+        if missing:
+            raise ValueError(f"no stored point {missing} in {Path(folder) / 'points'}: give keys such as standard_80rpm.")
+        paths = [p for p in paths if p.stem in set(keys)]
     rows, t0 = [], time.perf_counter()
     with ProcessPoolExecutor(workers) as ex:
         futures = {ex.submit(analyse, p, *args): p for p in paths}
@@ -43,3 +48,20 @@ def run_over_points(folder, analyse, describe, workers=2, *args):
             print(f"[{k:3d}/{len(paths)}] {futures[fut].stem}: {describe(row)}  ({time.perf_counter() - t0:.0f} s)",
                   flush=True)
     return pd.DataFrame(rows).sort_values(["model", "cadence_rpm"])
+
+
+def with_rows_replaced(table, path):
+    """The table at ``path`` (CSV) with its rows of the (model, cadence) pairs in ``table``
+    replaced by ``table``'s (a run over some points only); ``table`` itself if there is none."""
+    path = Path(path)
+    if not path.exists():
+        return table
+    old = pd.read_csv(path)
+    new_keys = set(zip(table["model"], table["cadence_rpm"].astype(float)))
+    kept = old[[(m, float(c)) not in new_keys for m, c in zip(old["model"], old["cadence_rpm"])]]
+    return pd.concat([kept, table], ignore_index=True).sort_values(["model", "cadence_rpm"])
+
+
+def point_keys(text):
+    """``--points`` of the tools: comma-separated point keys, or None (every point)."""
+    return [k for k in text.split(",") if k] if text else None
