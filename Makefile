@@ -27,6 +27,8 @@ SPRINT_SOLVED := 60:240:10
 # then the better local optima: the standard model's 230 rpm point from 200 rpm (its free-STIM
 # walk crosses to another branch at 220 -> 225 rpm), walked down; the model without activation
 # dynamics: the sweep's 220 -> 225 rpm step jumped to another branch, walked back down from 230 rpm
+# (--follow-branch); then the standard points at 80 and 160 rpm rerouted (free STIM at their cadence,
+# then on/off: another switch order) and walked where better (2026-12-20: 60-100 rpm +0.02-4 %)
 sprint-sweep: $(STAMP)
 	-$(BIN)/cyclingocp sprint --sweep 60:240:10 --model both --out results/van_soest
 	-$(BIN)/cyclingocp sprint --cadence 230 --model standard --seed standard_200rpm --out results/van_soest
@@ -34,6 +36,8 @@ sprint-sweep: $(STAMP)
 		--follow-branch standard_230rpm
 	$(BIN)/cyclingocp sprint --sweep 60:240:10 --model no_activation_dynamics --out results/van_soest \
 		--follow-branch no_activation_dynamics_230rpm
+	$(BIN)/cyclingocp sprint --sweep 60:240:10 --model standard --out results/van_soest --reroute standard_80rpm
+	$(BIN)/cyclingocp sprint --sweep 60:240:10 --model standard --out results/van_soest --reroute standard_160rpm
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
