@@ -1174,11 +1174,15 @@ class IsokineticSprint:
         """(free STIM, on/off) from the reference guess: both on ``cold_intervals`` (the order update
         included), then the on/off optimum solved again on ``intervals`` split in proportion to its
         phases (:meth:`rebalance_on_off`, two stages).  The coarse on/off's summary leads the result's
-        ``stages``.  A failed solve on the way is returned as it failed."""
+        ``stages``.  A failed solve on the way is returned as it failed.  The coarse on/off runs
+        without MUMPS's permuting scaling, as the walks do: from the free optimum at 120 rpm it took
+        44 iterations where the default scaling took 621 (13.0 s against 34.3 s for the on/off
+        stages, the same 1294.69 W), at 150 rpm 205 against 318 (15.6 s against 20.5 s, 1275.81
+        against 1275.60 W)."""
         free = self.solve_free(intervals=self.settings.cold_intervals or self.settings.intervals)
         if not free.success:
             return free, free.failed_copy("on_off")
-        return free, self.solve_on_off_coarse_first(free)
+        return free, self.solve_on_off_coarse_first(free, solver=self.seeded_unscaled_solver)
 
     def solve_on_off_coarse_first(self, free: "SprintSolution", solver=None):
         """On/off from a free-STIM optimum on ``cold_intervals`` (the order update included), then
