@@ -887,7 +887,7 @@ def test_the_stored_point_tools_can_run_over_some_points_and_replace_only_their_
     import pandas as pd
 
     monkeypatch.syspath_prepend(str(Path(__file__).parents[1] / "tools"))
-    from stored_point_runs import point_keys, run_over_points, with_rows_replaced
+    from stored_point_runs import point_keys, run_over_points, save_table, with_rows_replaced
 
     (tmp_path / "points").mkdir()
     for c in (60, 70):
@@ -904,3 +904,7 @@ def test_the_stored_point_tools_can_run_over_some_points_and_replace_only_their_
     assert list(zip(merged.model, merged.cadence_rpm, merged.power_W)) == [
         ("no_activation_dynamics", 60, 4.0), ("standard", 60, 1.0), ("standard", 70, 20.0), ("standard", 80, 3.0)]
     assert with_rows_replaced(new, tmp_path / "none.csv") is new
+    written = save_table(new, tmp_path / "t.csv", keys=["standard_70rpm"])
+    assert len(written) == 4 and len(pd.read_csv(tmp_path / "t.csv")) == 4
+    save_table(new, tmp_path / "t.csv")  # a run over every point: the table as it is
+    assert len(pd.read_csv(tmp_path / "t.csv")) == 1

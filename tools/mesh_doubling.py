@@ -16,7 +16,7 @@ import argparse
 import time
 from pathlib import Path
 
-from stored_point_runs import point_keys, resolved, run_over_points, with_rows_replaced
+from stored_point_runs import add_points_option, point_keys, resolved, run_over_points, save_table
 
 
 def doubled(path, max_iter):
@@ -50,10 +50,8 @@ def describe(row):
 
 def main(folder="results/van_soest", workers=2, max_iter=400, keys=None):
     folder = Path(folder)
-    table = run_over_points(folder, doubled, describe, workers, max_iter, keys=keys)
-    if keys is not None:  # only those rows are new
-        table = with_rows_replaced(table, folder / "mesh_doubling.csv")
-    table.to_csv(folder / "mesh_doubling.csv", index=False, float_format="%.6g")
+    save_table(run_over_points(folder, doubled, describe, workers, max_iter, keys=keys), folder / "mesh_doubling.csv",
+               keys)
     print(f"wrote {folder / 'mesh_doubling.csv'}")
 
 
@@ -62,7 +60,9 @@ if __name__ == "__main__":
     ap.add_argument("--folder", default="results/van_soest")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--max-iter", type=int, default=400)
-    ap.add_argument("--points", default=None, help="only these stored points (comma-separated keys, e.g. "
-                    "standard_60rpm,standard_70rpm), their rows replaced in the existing table")
+    add_points_option(ap)
     a = ap.parse_args()
-    main(a.folder, a.workers, a.max_iter, point_keys(a.points))
+    try:
+        main(a.folder, a.workers, a.max_iter, point_keys(a.points))
+    except ValueError as exc:  # an unknown point: say which
+        ap.error(str(exc))

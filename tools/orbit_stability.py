@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from stored_point_runs import point_keys, resolved, run_over_points, with_rows_replaced
+from stored_point_runs import add_points_option, point_keys, resolved, run_over_points, save_table
 
 
 def analyse(path):
@@ -77,10 +77,8 @@ def figure(table, out):
 
 def main(folder="results/van_soest", workers=2, keys=None):
     folder = Path(folder)
-    table = run_over_points(folder, analyse, describe, workers, keys=keys)
-    if keys is not None:  # only those rows are new
-        table = with_rows_replaced(table, folder / "orbit_stability.csv")
-    table.to_csv(folder / "orbit_stability.csv", index=False, float_format="%.6g")
+    table = save_table(run_over_points(folder, analyse, describe, workers, keys=keys), folder / "orbit_stability.csv",
+                       keys)
     figure(table.dropna(subset=["largest_floquet_multiplier"]), folder / "orbit_stability.png")
     print(f"wrote {folder / 'orbit_stability.csv'} and orbit_stability.png")
 
@@ -89,7 +87,9 @@ if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--folder", default="results/van_soest")
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--points", default=None, help="only these stored points (comma-separated keys, e.g. "
-                    "standard_60rpm,standard_70rpm), their rows replaced in the existing table")
+    add_points_option(ap)
     a = ap.parse_args()
-    main(a.folder, a.workers, point_keys(a.points))
+    try:
+        main(a.folder, a.workers, point_keys(a.points))
+    except ValueError as exc:  # an unknown point: say which
+        ap.error(str(exc))

@@ -62,6 +62,21 @@ def with_rows_replaced(table, path):
     return pd.concat([kept, table], ignore_index=True).sort_values(["model", "cadence_rpm"])
 
 
+def save_table(table, path, keys=None):
+    """``table`` written to ``path`` (CSV) and returned; after a run over some points (``keys``)
+    the rows of the others are kept from the table already there (:func:`with_rows_replaced`)."""
+    if keys is not None:
+        table = with_rows_replaced(table, path)
+    table.to_csv(path, index=False, float_format="%.6g")
+    return table
+
+
+def add_points_option(parser):
+    """The tools' ``--points``: read back with :func:`point_keys`."""
+    parser.add_argument("--points", default=None, help="only these stored points (comma-separated keys, e.g. "
+                        "standard_60rpm,standard_70rpm), their rows replaced in the existing table")
+
+
 def point_keys(text):
     """``--points`` of the tools: comma-separated point keys, or None (every point)."""
     return [k for k in text.split(",") if k] if text else None
