@@ -128,8 +128,9 @@ class SprintSettings:
     # their node functions compiled to C (ocp.compiled: gcc, cached on disk; the first solve of a
     # model compiles, ~10 s)
     compiled_derivatives: bool = True
-    # MUMPS's permuting scaling in warm-started continuation steps and free-STIM bounds (IPOPT's
-    # mumps_permuting_scaling: 0 none, 7 automatic; None: IPOPT's default, 7)
+    # MUMPS's permuting scaling in warm-started continuation steps, free-STIM bounds, the held stage
+    # of re-meshing and the cold chain's on/off (IPOPT's mumps_permuting_scaling: 0 none, 7
+    # automatic; None: IPOPT's default, 7)
     mumps_permuting_scaling: int | None = 0
     # IPOPT's second-order corrections (max_soc; None: IPOPT's default, 4) in the free-STIM bounds.
     # From the 38 committed points (2026-12-19): without them 38 bounds converged in 600 iterations
@@ -208,7 +209,10 @@ class IsokineticSprint:
         # same free optimum, 25 iterations on 30 intervals where the default scaling ran out of 600)
         self.seeded_unscaled_solver = IpoptSolver(symbolic="MX", assembled=fast, compiled=comp,
                                                   **dict(seeded, options={**seeded["options"], **steps}))
-        self.remesh_solver = IpoptSolver(symbolic="MX", assembled=fast, compiled=comp, **seeded)
+        # the held stage of a re-mesh too: the test suite's mesh doubling of the cold 120 rpm optimum
+        # took 191 iterations in 97 s with the permuting scaling, 161 in 13 s without (same power)
+        self.remesh_solver = IpoptSolver(symbolic="MX", assembled=fast, compiled=comp,
+                                         **dict(seeded, options={**seeded["options"], **steps}))
         # the free-STIM bounds too: from 11 stored points without activation dynamics 8 converged in
         # 600 iterations against 4, in 110 s against 151 s; two standard points: the same bounds
         soc = {} if s.bound_second_order_corrections is None else {"max_soc": s.bound_second_order_corrections}
