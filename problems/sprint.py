@@ -209,10 +209,9 @@ class IsokineticSprint:
         # same free optimum, 25 iterations on 30 intervals where the default scaling ran out of 600)
         self.seeded_unscaled_solver = IpoptSolver(symbolic="MX", assembled=fast, compiled=comp,
                                                   **dict(seeded, options={**seeded["options"], **steps}))
-        # the held stage of a re-mesh too: the test suite's mesh doubling of the cold 120 rpm optimum
-        # took 191 iterations in 97 s with the permuting scaling, 161 in 13 s without (same power)
-        self.remesh_solver = IpoptSolver(symbolic="MX", assembled=fast, compiled=comp,
-                                         **dict(seeded, options={**seeded["options"], **steps}))
+        # the held stage of a re-mesh too, the same solver: the test suite's mesh doubling of the cold
+        # 120 rpm optimum took 191 iterations in 97 s with the permuting scaling, 161 in 13 s without
+        self.remesh_solver = self.seeded_unscaled_solver
         # the free-STIM bounds too: from 11 stored points without activation dynamics 8 converged in
         # 600 iterations against 4, in 110 s against 151 s; two standard points: the same bounds
         soc = {} if s.bound_second_order_corrections is None else {"max_soc": s.bound_second_order_corrections}
