@@ -29,6 +29,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from ocp import Free, IpoptSolver, OptimalControlProblem
+from ocp.compiled import compiled
 from .van_soest_casius import VanSoestCasiusModel, build_model, reference_foot_angle
 
 # a first guess of who is on where (crank deg): extensors in the downstroke, flexors in the upstroke;
@@ -223,6 +224,7 @@ class IsokineticSprint:
         # STIM acting on q directly (q jumps to q0 at a switch-off): both force-velocity tails linear
         self.linear_tails = s.linear_tails
         self._functions = self._build_functions()
+        self._forward = None  # _forward_functions
 
     # ------------------------------------------------------------------ model as CasADi Functions
     def _leg_terms(self, t, phi, w, lce_rel, smooth, reserve=0.0, omega=None):
@@ -309,7 +311,8 @@ class IsokineticSprint:
         x = ca.SX.sym("x", 2 + 2 * n)
         stim = ca.SX.sym("stim", n)
         lce_m, g_x = x[2:2 + n], x[2 + n:]
-        kx = self._leg_terms(t, x[0], x[1], lce_m / lopt, smooth=False)
+        # (the crank speed an input, as in the NLP's: one compiled function for every cadence)
+        kx = self._leg_terms(t, x[0], x[1], lce_m / lopt, smooth=False, omega=om)
         g_eff = g_x if self.settings.activation_dynamics else stim
         q_x = hatze.active_state(hatze.c * g_eff, lce_m / lopt)
         f_ce = kx["see"] - mus.pee_force(lce_m)
@@ -322,8 +325,8 @@ class IsokineticSprint:
                                              names + ["reserve"], ["alpha"])
         F["equilibrium"] = ca.Function("equilibrium", inputs, [F["nlp_equilibrium"](*inputs, self.omega)], names,
                                        ["residual"])
-        F["forward"] = ca.Function("forward", [t, x, stim], [xdot, kx["crank_power"]])
-        F["forward_jac"] = ca.Function("forward_jac", [t, x, stim], [ca.jacobian(xdot, x)])
+        F["forward"] = ca.Function("forward", [t, x, stim, om], [xdot, kx["crank_power"]])
+        F["forward_jac"] = ca.Function("forward_jac", [t, x, stim, om], [ca.jacobian(xdot, x)])
         return F
 
     # ------------------------------------------------------------------ problem pieces
@@ -708,6 +711,22 @@ class IsokineticSprint:
         return ca.Function("driven_muscles", [x, stim, lmt], [ca.vertcat(vce, dg)])
 
     # ------------------------------------------------------------------ forward simulation (exact model)
+    def _forward_functions(self):
+        """(dynamics with crank power, its Jacobian) of the exact model for :meth:`integrate_exact`,
+        each of one packed input z = (t, x, STIM, crank speed) and one output, compiled to C where
+        ``settings.compiled_derivatives`` (ocp.compiled; the same values).  A call from Python costs
+        per argument: 100 us a call as four inputs and two outputs, 84 packed, 52 compiled; a
+        re-simulation makes ~12,000 (2.6-3.9 s before, 1.8-2.4 s now, at 120-200 rpm)."""
+        if self._forward is None:
+            F, J = self._functions["forward"], self._functions["forward_jac"]
+            nx, n = F.size1_in(1), F.size1_in(2)
+            z = ca.SX.sym("z", 1 + nx + n + 1)
+            args = (z[0], z[1:1 + nx], z[1 + nx:1 + nx + n], z[-1])
+            packed = (ca.Function("forward_packed", [z], [ca.vertcat(*F(*args))]),
+                      ca.Function("forward_packed_jac", [z], [J(*args)]))
+            self._forward = tuple(compiled(g) for g in packed) if self.settings.compiled_derivatives else packed
+        return self._forward
+
     def integrate_exact(self, x0, segments, rtol=1e-8, atol=1e-9, posture_limits=False):
         """The exact (unsmoothed) model by scipy Radau over consecutive (t_start, t_end, STIM)
         segments of constant STIM from x0 = (foot angle, foot velocity, l_CE [m], gamma/c):
@@ -716,7 +735,8 @@ class IsokineticSprint:
         to 60-250 deg): the model has no joint limits, and a pattern that overextends the leg makes
         the foot spin.  A simulation that reaches full knee extension fails (the chain cannot close)
         with the same error."""
-        F, J = self._functions["forward"], self._functions["forward_jac"]
+        F, J = self._forward_functions()
+        om = [self.omega]
         events = []
         if posture_limits:
             lo, hi = math.radians(45.0), math.radians(265.0)
@@ -725,12 +745,11 @@ class IsokineticSprint:
                 events.append(fn)
         x, work = np.asarray(x0, float), 0.0
         for a, b, u in segments:
-            def f(t, y, u=u):
-                dx, pw = F(t, y[:-1], u)
-                return np.append(np.array(dx).ravel(), float(pw))
+            def f(t, y, u=u):  # (dx/dt, crank power)
+                return np.array(F(np.concatenate(([t], y[:-1], u, om)))).ravel()
 
             def jac(t, y, u=u):
-                return np.pad(np.array(J(t, y[:-1], u)), ((0, 1), (0, 1)))
+                return np.pad(np.array(J(np.concatenate(([t], y[:-1], u, om)))), ((0, 1), (0, 1)))
 
             try:
                 r = solve_ivp(f, (a, b), np.append(x, 0.0), method="Radau", jac=jac, rtol=rtol, atol=atol,
@@ -1992,7 +2011,7 @@ class SprintSolution:
         prob, sol = self.problem, self.solution
         P, n, names = prob.period, prob.n, prob.model.names
         F = prob._functions["outputs"]
-        rows = []
+        parts = []  # column blocks per phase (row by row, energy_balance's 3601 rows took 0.4 s, now 0.2)
         t_abs = sol.start_time + np.linspace(0, P, samples)
         for ps in sol.phases:
             sel = (t_abs >= ps.start_time - 1e-12) & (t_abs <= ps.start_time + ps.duration + 1e-12)
@@ -2000,8 +2019,8 @@ class SprintSolution:
             if len(tt) == 0:
                 continue
             t_abs[sel] = np.inf  # each sample once
-            phi = ps.interpolate("foot_angle", tt)
-            w = ps.interpolate("foot_velocity", tt)
+            phi = np.ravel(ps.interpolate("foot_angle", tt))
+            w = np.ravel(ps.interpolate("foot_velocity", tt))
             lce = np.atleast_2d(ps.interpolate("lce_rel", tt)).reshape(n, -1)
             v = np.atleast_2d(ps.interpolate("v_ce", tt)).reshape(n, -1)
             if "stim" in ps.names:
@@ -2014,23 +2033,21 @@ class SprintSolution:
                 pat = pattern_of_phases(self.ocp.sprint_events, n)[ps.phase.index]
                 st = np.repeat(np.asarray(pat)[:, None], len(tt), axis=1)
             g = np.atleast_2d(ps.interpolate("gamma_rel", tt)).reshape(n, -1) if "gamma_rel" in ps.names else st
-            out = F.map(len(tt))(tt[None, :], np.ravel(phi)[None, :], np.ravel(w)[None, :], lce, v, g)
-            out = [np.array(o) for o in out]
-            for j, t in enumerate(tt):
-                row = {"time_s": t, "crank_deg": float(np.mod(prob.omega * t, 2 * np.pi) * 180 / np.pi),
-                       "foot_angle_deg": float(np.degrees(np.ravel(phi)[j])), "crank_power_W": out[0][0, j],
-                       "tangential_force_N": out[1][0, j], "radial_force_N": out[2][0, j],
-                       "passive_power_W": out[5][0, j], "energy_rate_W": out[6][0, j], "energy_J": out[7][0, j]}
-                for i, name in enumerate(names):
-                    row[f"{name}_stim"] = st[i, j]
-                    row[f"{name}_active_state"] = out[9][i, j]
-                    row[f"{name}_force_N"] = out[3][i, j]
-                    row[f"{name}_mtc_power_W"] = out[4][i, j]
-                    row[f"{name}_ce_velocity_lopt_s"] = v[i, j]
-                for k, jn in enumerate(("ankle", "knee", "hip")):
-                    row[f"{jn}_angle_deg"] = float(np.degrees(out[10][k, j]))
-                rows.append(row)
-        return pd.DataFrame(rows).sort_values("time_s").reset_index(drop=True)
+            out = [np.array(o) for o in F.map(len(tt))(tt[None, :], phi[None, :], w[None, :], lce, v, g)]
+            cols = {"time_s": tt, "crank_deg": np.mod(prob.omega * tt, 2 * np.pi) * 180 / np.pi,
+                    "foot_angle_deg": np.degrees(phi), "crank_power_W": out[0][0], "tangential_force_N": out[1][0],
+                    "radial_force_N": out[2][0], "passive_power_W": out[5][0], "energy_rate_W": out[6][0],
+                    "energy_J": out[7][0]}
+            for i, name in enumerate(names):
+                cols[f"{name}_stim"] = st[i]
+                cols[f"{name}_active_state"] = out[9][i]
+                cols[f"{name}_force_N"] = out[3][i]
+                cols[f"{name}_mtc_power_W"] = out[4][i]
+                cols[f"{name}_ce_velocity_lopt_s"] = v[i]
+            for k, jn in enumerate(("ankle", "knee", "hip")):
+                cols[f"{jn}_angle_deg"] = np.degrees(out[10][k])
+            parts.append(pd.DataFrame(cols))
+        return pd.concat(parts, ignore_index=True).sort_values("time_s").reset_index(drop=True)
 
     def energy_balance(self, samples=3601):
         """Cycle integrals [J] (trapezoid on ``samples`` points): muscles + passive moments =

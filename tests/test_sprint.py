@@ -32,6 +32,23 @@ def test_resimulation_reproduces_mean_power(solved):
         assert p == pytest.approx(res[kind].mean_power, rel=5e-3), kind
 
 
+def test_resimulation_functions_are_the_exact_model(solved):
+    """The re-simulation's packed (and, with a compiler, compiled) dynamics and Jacobian give what
+    the exact model's Functions give, at states and STIM along the optimum."""
+    prob, res = solved
+    F, J = prob._functions["forward"], prob._functions["forward_jac"]
+    packed, packed_jac = prob._forward_functions()
+    sol = res["on_off"]
+    rng = np.random.default_rng(0)
+    for t in np.linspace(0.0, prob.period, 7)[:-1]:
+        x, u = sol.state_at(t), rng.uniform(0.0, 1.0, prob.n)
+        dx, power = F(t, x, u, prob.omega)
+        out = np.array(packed(np.concatenate(([t], x, u, [prob.omega])))).ravel()
+        assert np.allclose(out, np.append(np.array(dx).ravel(), float(power)), rtol=1e-12, atol=1e-12)
+        jac = np.array(packed_jac(np.concatenate(([t], x, u, [prob.omega]))))
+        assert np.allclose(jac, np.array(J(t, x, u, prob.omega)), rtol=1e-12, atol=1e-9)
+
+
 def test_energy_bookkeeping_closes(solved):
     """Muscle work + passive work = crank work + change of segment energy over the cycle."""
     _, res = solved
