@@ -892,8 +892,10 @@ def follow_branch(settings: SprintStudySettings, start_key, out="results/van_soe
     more power, compared as re-simulated (exact model, hard switches).  Where it does, its point
     replaces the stored one (kept, in short, under
     ``other_branch``); a side ends where the walk fails or gives less power than the stored point.
-    A point this walk wrote before is taken as it is (a killed run resumes).  Returns the keys
-    replaced.  (Without activation dynamics the sweep from 120 rpm stayed on a branch that a walk
+    A point this walk wrote before is taken as it is (a killed run resumes): one whose
+    ``branch_start_W`` is the start's on/off power, so that the points of a branch walked from an
+    earlier solution of the same start (replaced since: :func:`reroute_point`) are walked again,
+    not taken as this branch's.  Returns the keys replaced.  (Without activation dynamics the sweep from 120 rpm stayed on a branch that a walk
     from 230 rpm beat by 40-450 W, re-simulated, at 130-220 rpm.)"""
     folder = Path(out) / "points"
     start = load_point(folder, start_key)
@@ -907,8 +909,9 @@ def follow_branch(settings: SprintStudySettings, start_key, out="results/van_soe
         for c in side:
             key = point_key(model, c)
             stored = load_point(folder, key)
-            if stored and stored.get("success") and stored.get("branch_of") == start_key:
-                seed = stored  # walked by an earlier run: resume from it
+            if (stored and stored.get("success") and stored.get("branch_of") == start_key
+                    and stored.get("branch_start_W") == start["on_off_power_W"]):
+                seed = stored  # walked by an earlier run from this start: resume from it
                 continue
             args = point_args(settings, model, c)
             r = solve_point(args, seed=seed, study=settings)
@@ -924,7 +927,7 @@ def follow_branch(settings: SprintStudySettings, start_key, out="results/van_soe
                 break
             if stored and stored.get("success"):
                 r["other_branch"] = _replaced_summary(stored)
-            r["branch_of"] = start_key
+            r["branch_of"], r["branch_start_W"] = start_key, start["on_off_power_W"]
             write_point(folder, key, r)
             replaced.append(key)
             seed = r

@@ -344,6 +344,12 @@ def test_a_branch_walk_replaces_points_only_where_it_gives_more_power(tmp_path, 
         point(args["cadence_rpm"], 500.0), resimulated_on_off_power_W=None, resimulation_failed="stopped at t = 0.3 s"))
     assert sprint_study.follow_branch(settings, "standard_130rpm", tmp_path, log=lambda *a: None) == []
     assert load_point(tmp_path / "points", "standard_140rpm")["on_off_power_W"] == 150.0
+    # the start replaced by another solution (a reroute): the old start's branch is not resumed
+    write_point(tmp_path / "points", "standard_130rpm", point(130.0, 210.0))
+    monkeypatch.setattr(sprint_study, "solve_point", solve)
+    walked.clear()
+    sprint_study.follow_branch(settings, "standard_130rpm", tmp_path, log=lambda *a: None)
+    assert walked[0] == (120.0, 130.0)
 
 
 
