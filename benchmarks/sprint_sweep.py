@@ -59,12 +59,16 @@ def parts_of(point):
 
 
 def _commit():
-    """The git commit measured (with '+changes' if the tree differs from it), or None."""
+    """The git commit measured (with '+changes' if the tree differs from it), or None: the tree this
+    file is in, not the working directory's (a run from a worktree measures that worktree's code)."""
     import subprocess
 
+    here = Path(__file__).resolve().parent
     try:
-        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True)
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], capture_output=True, text=True)
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True,
+                              cwd=here)
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], capture_output=True, text=True,
+                               cwd=here)
     except (OSError, subprocess.CalledProcessError):
         return None
     return head.stdout.strip() + ("+changes" if dirty.stdout.strip() else "")
