@@ -1078,7 +1078,8 @@ def test_the_bound_runs_without_second_order_corrections():
     """SprintSettings.bound_second_order_corrections (0): IPOPT's max_soc in the free-STIM bound
     alone.  From the stored 190 rpm optimum without activation dynamics the bound ran out of the
     sweep's 600 iterations with IPOPT's 4 corrections (2026-12-19); without them it converges (333
-    iterations), at or above the on/off power."""
+    iterations; the point stored since 2026-12-20, of another local optimum, converges too), at or
+    above the on/off power."""
     from problems.sprint_study import SprintStudySettings, resolve_stored_point
 
     prob, on_off = resolve_stored_point(_stored("no_activation_dynamics_190rpm"))
