@@ -49,15 +49,24 @@ class ForwardObjective:
     """-(mean crank power, two legs) [W] of 16 on/off angles [deg].  A pattern whose simulation stops
     (the foot spins or the knee overextends) scores 1000 (1 - the fraction of the simulation it
     survived): worse than any feasible pattern, and graded so that the search can move towards
-    feasibility."""
+    feasibility.  The budget holds within a generation too: past ``deadline`` (``time.time()``) a
+    pattern is not simulated (scores 1000, so it replaces no member of the population), and a
+    simulation is stopped after ``evaluation_cap_s`` and scored as one that stopped there (a pattern
+    near a singular posture took the stiff integrator minutes, and the search's last generation,
+    whose budget was checked only between generations, overran a 600 s budget by over 20 min)."""
 
-    def __init__(self, cycles):
-        self.cycles = cycles
+    def __init__(self, cycles, deadline=None, evaluation_cap_s=None):
+        self.cycles, self.deadline, self.evaluation_cap_s = cycles, deadline, evaluation_cap_s
 
     def __call__(self, x):
         prob = _problem()
+        now = time.time()
+        if self.deadline is not None and now > self.deadline:
+            return 1000.0
+        ends = [d for d in (self.deadline, self.evaluation_cap_s and now + self.evaluation_cap_s) if d]
         try:
-            return -prob.settings.legs * prob.forward_power(angles_of(x, prob.model.names), cycles=self.cycles)
+            return -prob.settings.legs * prob.forward_power(angles_of(x, prob.model.names), cycles=self.cycles,
+                                                            deadline=min(ends) if ends else None)
         except ForwardSimulationError as exc:
             return 1000.0 * (1.0 - exc.t / (self.cycles * prob.period))
 
@@ -111,6 +120,8 @@ def main(argv=None):
     p.add_argument("--budget-s", type=float, default=600.0, help="wall-time budget of the baseline search [s]")
     p.add_argument("--cycles", type=int, default=2, help="revolutions per baseline evaluation (power of the last)")
     p.add_argument("--popsize", type=int, default=5, help="differential_evolution popsize (x 16 individuals)")
+    p.add_argument("--evaluation-cap-s", type=float, default=60.0,
+                   help="wall time [s] after which one baseline simulation is stopped (scored as failed there)")
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--spread-deg", type=float, default=20.0, help="sd of the initial population around the guess")
     args = p.parse_args(argv)
@@ -165,7 +176,9 @@ def main(argv=None):
     population = np.clip(population, [b[0] for b in bounds], [b[1] for b in bounds])
     guess_power = -ForwardObjective(args.cycles)(centre)
     print(f"baseline start: the guess pattern gives {guess_power:.1f} W", flush=True)
-    de = differential_evolution(ForwardObjective(args.cycles), bounds, init=population, maxiter=100000, tol=0.0,
+    objective = ForwardObjective(args.cycles, deadline=time.time() + args.budget_s - (time.perf_counter() - tb),
+                                 evaluation_cap_s=args.evaluation_cap_s)
+    de = differential_evolution(objective, bounds, init=population, maxiter=100000, tol=0.0,
                                 seed=args.seed, workers=2, updating="deferred", polish=False, callback=stop)
     t_base = time.perf_counter() - tb
     best = angles_of(de.x, names)
@@ -176,7 +189,8 @@ def main(argv=None):
         "cadence_rpm": 120.0,
         "collocation": {**colloc, "forward_power_W": colloc_forward},
         "baseline": {"method": "scipy Radau forward simulation + differential_evolution over 16 on/off angles",
-                     "budget_s": args.budget_s, "guess_pattern_power_W": guess_power,
+                     "budget_s": args.budget_s, "evaluation_cap_s": args.evaluation_cap_s,
+                     "guess_pattern_power_W": guess_power,
                      "initial_spread_deg": args.spread_deg, "time_s": t_base, "evaluations": int(de.nfev),
                      "cycles_per_evaluation": args.cycles, "popsize": args.popsize, "seed": args.seed,
                      "best_power_W_search": float(-de.fun), "forward_power_W": base_power, "on_off_deg": best,

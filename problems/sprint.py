@@ -727,14 +727,16 @@ class IsokineticSprint:
             self._forward = tuple(compiled(g) for g in packed) if self.settings.compiled_derivatives else packed
         return self._forward
 
-    def integrate_exact(self, x0, segments, rtol=1e-8, atol=1e-9, posture_limits=False):
+    def integrate_exact(self, x0, segments, rtol=1e-8, atol=1e-9, posture_limits=False, deadline=None):
         """The exact (unsmoothed) model by scipy Radau over consecutive (t_start, t_end, STIM)
         segments of constant STIM from x0 = (foot angle, foot velocity, l_CE [m], gamma/c):
         returns (final state, crank work [J, one leg]).  ``posture_limits``: stop with
         :class:`ForwardSimulationError` when the foot angle leaves 45-265 deg (the problems bound it
         to 60-250 deg): the model has no joint limits, and a pattern that overextends the leg makes
         the foot spin.  A simulation that reaches full knee extension fails (the chain cannot close)
-        with the same error."""
+        with the same error.  ``deadline``: a wall-clock time (``time.time()``) past which it stops
+        with that error too (a pattern near a singular posture can take the stiff integrator
+        minutes: the baseline search's fixed budget)."""
         F, J = self._forward_functions()
         om = [self.omega]
         events = []
@@ -746,6 +748,8 @@ class IsokineticSprint:
         x, work = np.asarray(x0, float), 0.0
         for a, b, u in segments:
             def f(t, y, u=u):  # (dx/dt, crank power)
+                if deadline is not None and time.time() > deadline:
+                    raise _PastDeadline(t)
                 return np.array(F(np.concatenate(([t], y[:-1], u, om)))).ravel()
 
             def jac(t, y, u=u):
@@ -756,6 +760,8 @@ class IsokineticSprint:
                               events=events or None)
             except ValueError as exc:  # NaN in the Jacobian: past full knee extension
                 raise ForwardSimulationError(a, str(exc)) from exc
+            except _PastDeadline as exc:
+                raise ForwardSimulationError(exc.t, "past its wall-clock deadline") from None
             if r.status == 1:
                 raise ForwardSimulationError(float(r.t[-1]), "the foot angle left 45-265 deg")
             if not r.success or not np.all(np.isfinite(r.y[:, -1])):
@@ -814,11 +820,12 @@ class IsokineticSprint:
         *_, x = self._driven_muscles(pattern_deg, cycles)
         return np.concatenate([[float(foot(0.0)), float(foot_rate(0.0))], x])
 
-    def forward_power(self, on_off_deg, cycles=3, x0=None, rtol=1e-6, atol=1e-8, posture_limits=True):
+    def forward_power(self, on_off_deg, cycles=3, x0=None, rtol=1e-6, atol=1e-8, posture_limits=True, deadline=None):
         """Mean crank power [W, one leg] over the last of ``cycles`` revolutions of the exact model
         under bang-bang STIM: the method of van Soest & Casius (forward simulation; they searched the
         16 angles with a genetic algorithm).  ``on_off_deg``: {muscle: (onset, offset)} crank angles.
-        Starts from :meth:`driven_start_state` unless ``x0`` is given."""
+        Starts from :meth:`driven_start_state` unless ``x0`` is given; ``deadline`` as
+        :meth:`integrate_exact`'s."""
         P = self.period
         on = np.array([on_off_deg[m] for m in self.model.names], float) / 360.0 * P
         edges, stim_of = _switch_edges(on, P), self._stim_of(on_off_deg)
@@ -827,8 +834,8 @@ class IsokineticSprint:
         if x0 is None:
             x0 = self.driven_start_state(on_off_deg)
         last = [sg for sg in segs if sg[0] >= (cycles - 1) * P - 1e-12]
-        x, _ = self.integrate_exact(x0, segs[:len(segs) - len(last)], rtol, atol, posture_limits)
-        _, work = self.integrate_exact(x, last, rtol, atol, posture_limits)
+        x, _ = self.integrate_exact(x0, segs[:len(segs) - len(last)], rtol, atol, posture_limits, deadline)
+        _, work = self.integrate_exact(x, last, rtol, atol, posture_limits, deadline)
         return work / P
 
     # ------------------------------------------------------------------ solve
@@ -1557,6 +1564,11 @@ def smooth_on(theta, onset, duration, rise):
         a = onset + 2 * math.pi * k
         out = out + step(theta - a) - step(theta - a - duration)
     return out
+
+
+class _PastDeadline(Exception):
+    def __init__(self, t):
+        self.t = t
 
 
 class ForwardSimulationError(RuntimeError):

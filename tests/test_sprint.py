@@ -170,6 +170,28 @@ def test_a_pattern_that_overextends_the_leg_stops_the_forward_simulation():
         prob.forward_power(GUESS_PATTERN_DEG, cycles=2)
 
 
+def test_a_forward_simulation_stops_at_its_deadline_and_the_baseline_search_keeps_its_budget():
+    """integrate_exact's wall-clock deadline (the baseline search's budget within a generation):
+    past it the simulation stops with ForwardSimulationError; the baseline objective does not
+    simulate past the search's deadline and scores a pattern cut by its per-evaluation cap as a
+    failed one (worse than any feasible pattern)."""
+    import time
+
+    from benchmarks.sprint_120 import ForwardObjective
+    from problems.sprint import ForwardSimulationError
+
+    prob = IsokineticSprint(SprintSettings(cadence_rpm=120.0))
+    angles = _stored("standard_120rpm")["on_off_deg"]
+    with pytest.raises(ForwardSimulationError, match="deadline"):
+        prob.forward_power(angles, cycles=1, deadline=time.time())
+    x = np.ravel([angles[m] for m in prob.model.names])
+    t0 = time.perf_counter()
+    assert ForwardObjective(1, deadline=time.time() - 1.0)(x) == 1000.0
+    capped = ForwardObjective(1, evaluation_cap_s=1e-3)(x)
+    assert 0.0 <= capped <= 1000.0
+    assert time.perf_counter() - t0 < 20.0
+
+
 def test_failed_solve_is_never_an_optimum():
     prob = IsokineticSprint(SprintSettings(cadence_rpm=120.0, max_iter=3))
     free = prob.solve_free()
