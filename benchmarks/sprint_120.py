@@ -183,7 +183,10 @@ def main(argv=None):
     t_base = time.perf_counter() - tb
     best = angles_of(de.x, names)
     check_cycles = 5
-    base_power = prob.settings.legs * prob.forward_power(best, cycles=check_cycles)
+    try:  # the search's best may itself be a pattern whose simulation stops (none feasible within the budget)
+        base_power, base_stopped = prob.settings.legs * prob.forward_power(best, cycles=check_cycles), None
+    except ForwardSimulationError as exc:
+        base_power, base_stopped = None, str(exc)
     colloc_forward = prob.settings.legs * prob.forward_power(colloc["on_off_deg"], cycles=check_cycles)
     result = {
         "cadence_rpm": 120.0,
@@ -193,19 +196,21 @@ def main(argv=None):
                      "guess_pattern_power_W": guess_power,
                      "initial_spread_deg": args.spread_deg, "time_s": t_base, "evaluations": int(de.nfev),
                      "cycles_per_evaluation": args.cycles, "popsize": args.popsize, "seed": args.seed,
-                     "best_power_W_search": float(-de.fun), "forward_power_W": base_power, "on_off_deg": best,
+                     "best_power_W_search": float(-de.fun), "forward_power_W": base_power,
+                     "forward_simulation_stopped": base_stopped, "on_off_deg": best,
                      "history": history},
         "one_new_cadence_continued": continued,
         "forward_check_cycles": check_cycles,
         "ratio_time_baseline_over_collocation": t_base / t_colloc,
-        "power_baseline_over_collocation": base_power / colloc_forward,
+        "power_baseline_over_collocation": None if base_power is None else base_power / colloc_forward,
         "machine": {"python": sys.version.split()[0], "platform": platform.platform(), "cores": 2},
     }
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(result, indent=2) + "\n")
     plot(result, out.with_suffix(".png"))
-    print(f"baseline: {t_base:.0f} s, {de.nfev} evaluations, {base_power:.1f} W; collocation {t_colloc:.0f} s, "
+    found = f"{base_power:.1f} W" if base_power is not None else f"no pattern that completes the cycles ({base_stopped})"
+    print(f"baseline: {t_base:.0f} s, {de.nfev} evaluations, {found}; collocation {t_colloc:.0f} s, "
           f"{colloc_forward:.1f} W (forward simulation of both); wrote {out}")
 
 
