@@ -716,7 +716,7 @@ class IsokineticSprint:
         each of one packed input z = (t, x, STIM, crank speed) and one output, compiled to C where
         ``settings.compiled_derivatives`` (ocp.compiled; the same values).  A call from Python costs
         per argument: 100 us a call as four inputs and two outputs, 84 packed, 52 compiled; a
-        re-simulation makes ~12,000 (2.6-3.9 s before, 1.8-2.4 s now, at 120-200 rpm)."""
+        re-simulation makes ~12,000 (2.6-3.9 s unpacked, 1.8-2.4 s packed and compiled, 120-200 rpm)."""
         if self._forward is None:
             F, J = self._functions["forward"], self._functions["forward_jac"]
             nx, n = F.size1_in(1), F.size1_in(2)

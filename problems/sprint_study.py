@@ -895,8 +895,9 @@ def follow_branch(settings: SprintStudySettings, start_key, out="results/van_soe
     A point this walk wrote before is taken as it is (a killed run resumes): one whose
     ``branch_start_W`` is the start's on/off power, so that the points of a branch walked from an
     earlier solution of the same start (replaced since: :func:`reroute_point`) are walked again,
-    not taken as this branch's.  Returns the keys replaced.  (Without activation dynamics the sweep from 120 rpm stayed on a branch that a walk
-    from 230 rpm beat by 40-450 W, re-simulated, at 130-220 rpm.)"""
+    not taken as this branch's.  Returns the keys replaced.  (Without activation dynamics the
+    sweep from 120 rpm stayed on a branch that a walk from 230 rpm beat by 40-450 W, re-simulated,
+    at 130-220 rpm.)"""
     folder = Path(out) / "points"
     start = load_point(folder, start_key)
     if not (start and start.get("success")):
