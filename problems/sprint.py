@@ -755,20 +755,41 @@ class IsokineticSprint:
             def jac(t, y, u=u):
                 return np.pad(np.array(J(np.concatenate(([t], y[:-1], u, om)))), ((0, 1), (0, 1)))
 
-            try:
-                r = solve_ivp(f, (a, b), np.append(x, 0.0), method="Radau", jac=jac, rtol=rtol, atol=atol,
-                              events=events or None)
-            except ValueError as exc:  # NaN in the Jacobian: past full knee extension
-                raise ForwardSimulationError(a, str(exc)) from exc
-            except _PastDeadline as exc:
-                raise ForwardSimulationError(exc.t, "past its wall-clock deadline") from None
-            if r.status == 1:
-                raise ForwardSimulationError(float(r.t[-1]), "the foot angle left 45-265 deg")
-            if not r.success or not np.all(np.isfinite(r.y[:, -1])):
-                raise ForwardSimulationError(float(r.t[-1]) if len(r.t) else a, r.message)
-            x = r.y[:-1, -1]
-            work += r.y[-1, -1]
+            y = _radau_segment(f, jac, a, b, np.append(x, 0.0), rtol, atol, events)
+            x = y[:-1]
+            work += y[-1]
         return x, work
+
+    def integrate_exact_sensitivity(self, x0, segments, scale, rtol=1e-8, atol=1e-9, sensitivity_atol=1e-4):
+        """:meth:`integrate_exact` with the sensitivity of the final state to the first ``len(scale)``
+        components of x0 (the states: all of them, or without gamma/c where STIM acts on q, whose
+        derivative is zero), by the variational equations integrated alongside, in units of ``scale``
+        (D^-1 dx(end)/dx0 D, D = diag(scale), so that its entries are of order one for the error
+        control).  Returns (final state, that sensitivity, crank work [J, one leg])."""
+        F, J = self._forward_functions()
+        om = [self.omega]
+        nx, d = len(x0), len(scale)
+        scale = np.asarray(scale, float)
+        x, S, work = np.asarray(x0, float), np.eye(d), 0.0
+        tolerances = np.concatenate([np.full(nx, atol), np.full(d * d, sensitivity_atol), [atol]])
+        for a, b, u in segments:
+            def scaled_jacobian(t, y, u=u):
+                return np.array(J(np.concatenate(([t], y[:nx], u, om))))[:d, :d] * scale[None, :] / scale[:, None]
+
+            def f(t, y, u=u):
+                dx = np.array(F(np.concatenate(([t], y[:nx], u, om)))).ravel()
+                return np.concatenate([dx[:nx], (scaled_jacobian(t, y) @ y[nx:-1].reshape(d, d)).ravel(), dx[nx:]])
+
+            def jac(t, y, u=u):  # for Radau's Newton iterations: the sensitivity's dependence on x left out
+                out = np.zeros((len(y), len(y)))
+                out[:nx, :nx] = np.array(J(np.concatenate(([t], y[:nx], u, om))))
+                out[nx:-1, nx:-1] = np.kron(scaled_jacobian(t, y), np.eye(d))
+                return out
+
+            y = _radau_segment(f, jac, a, b, np.concatenate([x, S.ravel(), [0.0]]), rtol, tolerances)
+            x, S = y[:nx], y[nx:-1].reshape(d, d)
+            work += y[-1]
+        return x, S, work
 
     def simulated_guess(self, on_off_deg, foot, cycles=3):
         """Consistent muscle states for bang-bang STIM: each muscle of this model simulated (exact
@@ -1571,6 +1592,40 @@ class _PastDeadline(Exception):
         self.t = t
 
 
+@dataclass
+class PeriodicOrbit:
+    """What :meth:`SprintSolution.periodic_orbit` found: the mean crank power [W, one leg] on the
+    exact model's periodic orbit, whether Newton's method converged, its last largest arc defect
+    and the orbit's largest and RMS difference from the collocation's states at the arcs' starts
+    (scaled: foot angle [rad], foot velocity [10 rad/s], l_CE [l_opt], gamma/c), and the orbit's
+    Floquet multipliers (largest modulus first)."""
+    mean_power: float
+    converged: bool
+    newton_iterations: int
+    largest_defect: float
+    largest_state_difference: float
+    state_difference_rms: float
+    multipliers: np.ndarray
+    time_s: float
+
+
+def _radau_segment(f, jac, a, b, y0, rtol, atol, events=()):
+    """The state at ``b`` of dy/dt = f from y0 at ``a`` (scipy Radau), or
+    :class:`ForwardSimulationError` with why it stopped (a terminal event of ``events``: the foot
+    angle's posture limits)."""
+    try:
+        r = solve_ivp(f, (a, b), y0, method="Radau", jac=jac, rtol=rtol, atol=atol, events=events or None)
+    except ValueError as exc:  # NaN in the Jacobian: past full knee extension
+        raise ForwardSimulationError(a, str(exc)) from exc
+    except _PastDeadline as exc:
+        raise ForwardSimulationError(exc.t, "past its wall-clock deadline") from None
+    if r.status == 1:
+        raise ForwardSimulationError(float(r.t[-1]), "the foot angle left 45-265 deg")
+    if not r.success or not np.all(np.isfinite(r.y[:, -1])):
+        raise ForwardSimulationError(float(r.t[-1]) if len(r.t) else a, r.message)
+    return r.y[:, -1]
+
+
 class ForwardSimulationError(RuntimeError):
     """A forward simulation stopped at time ``t`` [s] (posture limit or integrator failure)."""
 
@@ -2138,9 +2193,7 @@ class SprintSolution:
         segs = [seg for _, ss in self._stim_segments() for seg in ss]
         x0 = self.state_at(self.solution.phases[0].start_time)
         f0 = prob.integrate_exact(x0, segs)[0]
-        lopt = prob.model.muscles.optimal_fiber_length
-        scale = np.concatenate([[1.0, 10.0], lopt, np.ones(len(x0) - 2 - prob.n)])
-        dim = 2 + prob.n * (2 if prob.settings.activation_dynamics else 1)  # gamma/c: no state where STIM acts on q
+        dim, scale = self._state_scale(x0)
         M = np.zeros((dim, dim))
         for j in range(dim):
             h = rel_step * scale[j]
@@ -2149,6 +2202,65 @@ class SprintSolution:
             M[:, j] = (prob.integrate_exact(x, segs)[0][:dim] - f0[:dim]) / h
         mu = np.linalg.eigvals(M)
         return mu[np.argsort(-np.abs(mu))]
+
+    def _state_scale(self, x0):
+        """(number of states, their scale): foot angle [rad] 1, foot velocity [rad/s] 10, l_CE l_opt,
+        gamma/c 1 (no state where STIM acts on q)."""
+        prob = self.problem
+        dim = 2 + prob.n * (2 if prob.settings.activation_dynamics else 1)
+        scale = np.concatenate([[1.0, 10.0], prob.model.muscles.optimal_fiber_length, np.ones(len(x0) - 2 - prob.n)])
+        return dim, scale[:dim]
+
+    def periodic_orbit(self, arcs=12, tolerance=1e-6, max_newton=8):
+        """The exact model's periodic orbit under this optimum's STIM (hard switches), found by
+        multiple shooting with scipy Radau: the cycle cut into ``arcs`` arcs of equal time, each
+        arc's start state solved by Newton's method (sensitivities from the variational equations)
+        from the collocation's states until every arc ends within ``tolerance`` (scaled as in
+        :meth:`cycle_multipliers`) of the next arc's start.  Where the orbit is open-loop
+        unstable, one cycle from the collocation's start (:meth:`resimulate`) departs from it; this
+        orbit does not, so its mean power is the exact model's for this STIM.  Returns a
+        :class:`PeriodicOrbit`; ``converged`` False if Newton did not reach ``tolerance`` in
+        ``max_newton`` iterations."""
+        if self.kind == SMOOTH:
+            raise ValueError("periodic_orbit needs phases; this is a smooth on/off solution.")
+        t0 = time.perf_counter()
+        prob, period = self.problem, self.problem.period
+        segs = [seg for _, ss in self._stim_segments() for seg in ss]
+        cuts = segs[0][0] + period * np.arange(arcs + 1) / arcs
+        pieces = [[(max(a, c0), min(b, c1), u) for a, b, u in segs if min(b, c1) - max(a, c0) > 1e-12]
+                  for c0, c1 in zip(cuts[:-1], cuts[1:])]
+        starts = [self.state_at(c) for c in cuts[:-1]]
+        dim, scale = self._state_scale(starts[0])
+        collocation = np.array([x[:dim] / scale for x in starts])
+        X = collocation.copy()  # scaled arc start states
+        tail = starts[0][dim:]
+        for iteration in range(max_newton + 1):
+            ends, sens, work = [], [], 0.0
+            for k in range(arcs):
+                x, S, w = prob.integrate_exact_sensitivity(np.concatenate([X[k] * scale, tail]), pieces[k], scale)
+                ends.append(x[:dim] / scale)
+                sens.append(S)
+                work += w
+            defect = np.array(ends) - np.roll(X, -1, axis=0)
+            largest = float(np.abs(defect).max())
+            if largest <= tolerance or iteration == max_newton:
+                break
+            # Newton on (X_k): G_k dX_k - dX_{k+1} = -defect_k, a block-cyclic system of arcs x dim
+            A = np.zeros((arcs * dim, arcs * dim))
+            for k in range(arcs):
+                rows = slice(k * dim, (k + 1) * dim)
+                A[rows, rows] = sens[k]
+                A[rows, ((k + 1) % arcs) * dim:((k + 1) % arcs + 1) * dim] -= np.eye(dim)
+            X = X + np.linalg.solve(A, -defect.ravel()).reshape(arcs, dim)
+        monodromy = np.eye(dim)
+        for S in sens:
+            monodromy = S @ monodromy
+        mu = np.linalg.eigvals(monodromy)  # (a similarity transform of the unscaled one: same eigenvalues)
+        difference = X - collocation
+        return PeriodicOrbit(mean_power=work / period, converged=largest <= tolerance, newton_iterations=iteration,
+                             largest_defect=largest, largest_state_difference=float(np.abs(difference).max()),
+                             state_difference_rms=float(np.sqrt(np.mean(difference ** 2))),
+                             multipliers=mu[np.argsort(-np.abs(mu))], time_s=time.perf_counter() - t0)
 
     def power_change_over_solve(self):
         """Relative change of the mean crank power from IPOPT's first iterate to its last (from

@@ -572,6 +572,32 @@ def _resimulated(out, on_off, settings):
     return out
 
 
+def _periodic_orbit_checked(out, on_off, settings, study):
+    """``out`` with ``periodic_orbit`` where the one-cycle re-simulation (:func:`_resimulated`)
+    stopped or missed the NLP's power by more than ``study.resimulation_tolerance``: the exact
+    model's periodic orbit under the same STIM by multiple shooting (``SprintSolution.periodic_orbit``,
+    ~20 s), its mean power [W, all legs] and how far its states lie from the collocation's.  An
+    open-loop unstable optimum (the upper branch without activation dynamics at 130-170 rpm:
+    multipliers of 100-500 a cycle) is a true cycle of the exact model that one cycle from the
+    collocation's start leaves; this finds it instead of starting near it."""
+    single = out.get("resimulated_on_off_power_W")
+    if is_smooth(on_off) or (single is not None
+                             and abs(single / out["on_off_power_W"] - 1) <= study.resimulation_tolerance):
+        out.pop("periodic_orbit", None)
+        return out
+    try:
+        orbit = on_off.periodic_orbit()
+    except ForwardSimulationError as exc:
+        out["periodic_orbit"] = {"converged": False, "failed": str(exc)}
+        return out
+    out["periodic_orbit"] = {"power_W": settings.legs * orbit.mean_power, "converged": orbit.converged,
+                             "newton_iterations": orbit.newton_iterations, "largest_defect": orbit.largest_defect,
+                             "largest_state_difference": orbit.largest_state_difference,
+                             "state_difference_rms": orbit.state_difference_rms,
+                             "largest_floquet_multiplier": float(np.abs(orbit.multipliers[0])), "time_s": orbit.time_s}
+    return out
+
+
 def _bound_and_checks(out, prob, on_off, settings, study, time_so_far):
     """``out`` (a solved point) with its free-STIM bound, re-simulation, energy balance,
     trajectories and switch prices; ``time_so_far`` [s]: of the point until now."""
@@ -593,6 +619,7 @@ def _bound_and_checks(out, prob, on_off, settings, study, time_so_far):
     s = (tr.time_s.to_numpy() - tr.time_s.iloc[0]) / prob.period
     if "resimulated_on_off_power_W" not in out:
         _resimulated(out, on_off, settings)
+    _periodic_orbit_checked(out, on_off, settings, study)
     balance = on_off.energy_balance()
     out.update({
         "energy_balance": balance,
@@ -974,10 +1001,20 @@ def _between_trusted(cadence, grid, trusted):
     return 0 < i < len(grid) - 1 and all(np.any(np.isclose(trusted, grid[j])) for j in (i - 1, i + 1))
 
 
+def exact_cycle_power(point):
+    """(a point's mean power [W, all legs] in the exact model under its on/off angles with hard
+    switches, how it was found): on its periodic orbit where one cycle from the collocation's start
+    missed the NLP's power and the orbit was found (:func:`_periodic_orbit_checked`), else that
+    one cycle ("one cycle"; None if it stopped or was not run)."""
+    orbit = point.get("periodic_orbit") or {}
+    if orbit.get("converged"):
+        return orbit["power_W"], "periodic orbit"
+    return point.get("resimulated_on_off_power_W"), "one cycle"
+
+
 def _exact_power(point):
-    """A point's mean power in the exact model: its on/off angles re-simulated with hard switches
-    (the NLP's own power if there is no re-simulation)."""
-    p = point.get("resimulated_on_off_power_W")
+    """:func:`exact_cycle_power`, or the NLP's own power if there is none."""
+    p = exact_cycle_power(point)[0]
     return point["on_off_power_W"] if p is None else p
 
 
@@ -1078,12 +1115,14 @@ def write_outputs(results, settings, out: Path, wall_time):
                                      else None),
                      "on_off_power_W": r.get("on_off_power_W"),
                      "free_power_W": r.get("free_power_W"), "resimulated_on_off_power_W": r.get("resimulated_on_off_power_W"),
+                     **dict(zip(("exact_power_W", "resimulation_method"), exact_cycle_power(r))),
                      "vasti_on_deg": (r.get("on_off_deg") or {}).get("VAS", [None, None])[0],
                      "vasti_off_deg": (r.get("on_off_deg") or {}).get("VAS", [None, None])[1],
                      "time_s": r.get("time_s")})
     table = pd.DataFrame(rows).sort_values(["model", "cadence_rpm"])
-    # relative error of the re-simulated power; a solved point outside the tolerance is not trusted
-    err = table.resimulated_on_off_power_W.astype(float) / table.on_off_power_W.astype(float) - 1.0
+    # relative error of the exact model's power (one cycle, or the periodic orbit where one cycle
+    # missed); a solved point outside the tolerance is not trusted
+    err = table.exact_power_W.astype(float) / table.on_off_power_W.astype(float) - 1.0
     table["resimulation_error"] = err
     table["resimulation_ok"] = table.success & (err.abs() <= settings.resimulation_tolerance)
     table.to_csv(out / "power_cadence.csv", index=False, float_format="%.6g")
@@ -1101,13 +1140,12 @@ def write_outputs(results, settings, out: Path, wall_time):
     v_opt = ce_velocity_of_max_power(vmodel.muscles, list(vmodel.names).index("VAS"))
     for m in settings.models:
         ok = table[(table.model == m) & table.resimulation_ok]
-        exact = table[(table.model == m) & table.success & table.resimulated_on_off_power_W.notna()]
+        exact = table[(table.model == m) & table.success & table.exact_power_W.notna()]
         # each re-simulated power is the exact model's power for one feasible on/off pattern: a
         # lower bound of that cadence's optimum, trusted or not
         best_exact = {} if exact.empty else {
-            "best_resimulated_cadence_rpm": float(exact.loc[exact.resimulated_on_off_power_W.astype(float).idxmax()]
-                                                  .cadence_rpm),
-            "best_resimulated_power_W": float(exact.resimulated_on_off_power_W.astype(float).max())}
+            "best_resimulated_cadence_rpm": float(exact.loc[exact.exact_power_W.astype(float).idxmax()].cadence_rpm),
+            "best_resimulated_power_W": float(exact.exact_power_W.astype(float).max())}
         if best_exact:
             best_exact["best_resimulated_at_sweep_edge"] = not _between_trusted(
                 best_exact["best_resimulated_cadence_rpm"], settings.cadences_rpm, exact.cadence_rpm)

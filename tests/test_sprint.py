@@ -121,10 +121,33 @@ def test_the_optimal_cycle_is_stable_and_reproduced_phase_by_phase(solved):
     assert np.abs(mu[0]) < 1.0
 
 
+def test_the_variational_sensitivity_is_the_derivative_of_the_exact_simulation(solved):
+    """integrate_exact_sensitivity's scaled sensitivity over the optimum's first phase equals the
+    forward differences of integrate_exact, and its state and work are integrate_exact's."""
+    prob, res = solved
+    on_off = res["on_off"]
+    _, segs = on_off._stim_segments()[0]
+    x0 = on_off.state_at(segs[0][0])
+    dim, scale = on_off._state_scale(x0)
+    x, S, work = prob.integrate_exact_sensitivity(x0, segs, scale)
+    x_plain, work_plain = prob.integrate_exact(x0, segs)
+    assert np.allclose(x, x_plain, rtol=1e-6, atol=1e-8) and work == pytest.approx(work_plain, rel=1e-6)
+    fd = np.zeros((dim, dim))
+    for j in range(dim):
+        h = 1e-5 * scale[j]
+        dx = np.zeros_like(x0)
+        dx[j] = h
+        fd[:, j] = (prob.integrate_exact(x0 + dx, segs)[0][:dim] - prob.integrate_exact(x0 - dx, segs)[0][:dim]) \
+            / (2 * h) * scale[j] / scale
+    assert np.abs(S - fd).max() <= 1e-3 * max(1.0, np.abs(fd).max())
+
+
 def test_the_upper_branch_without_activation_dynamics_is_open_loop_unstable():
     """The stored 150 rpm optimum of the model without activation dynamics (upper branch): its
     phases re-simulate within 0.5 %, one cycle from its start does not, because its orbit is
-    unstable (a multiplier beyond 1: a local error grows along the cycle)."""
+    unstable (a multiplier beyond 1: a local error grows along the cycle); the exact model's
+    periodic orbit under the same STIM, found by multiple shooting, has the NLP's power within
+    0.5 % and lies near the collocation's states."""
     from pathlib import Path
 
     from problems.sprint_study import resolve_stored_point
@@ -139,8 +162,12 @@ def test_the_upper_branch_without_activation_dynamics_is_open_loop_unstable():
     single, multiple = sol.resimulate(), sol.resimulate_by_phase()
     assert multiple == pytest.approx(sol.mean_power, rel=5e-3)
     assert abs(single / sol.mean_power - 1) > 5e-3
-    mu = sol.cycle_multipliers()
-    assert mu.size == 2 + 8 and np.abs(mu[0]) > 1.0
+    orbit = sol.periodic_orbit()
+    assert orbit.converged and orbit.largest_defect <= 1e-6 and 1 <= orbit.newton_iterations <= 5
+    assert orbit.mean_power == pytest.approx(sol.mean_power, rel=5e-3)
+    assert orbit.state_difference_rms < 0.02  # (scaled: l_CE in l_opt, foot angle in rad)
+    assert orbit.multipliers.size == 2 + 8 and np.abs(orbit.multipliers[0]) > 1.0
+    assert np.all(np.diff(np.abs(orbit.multipliers)) <= 1e-12)
 
 
 def test_the_reserve_stage_starts_on_the_foot_dynamics():
@@ -1037,15 +1064,30 @@ def test_a_failed_re_simulation_leaves_the_point_solved_but_not_trusted(monkeypa
         raise sprint.ForwardSimulationError(0.29, "Required step size is less than spacing between numbers.")
 
     monkeypatch.setattr(sprint.SprintSolution, "resimulate", leaves_the_cycle)
+    monkeypatch.setattr(sprint.SprintSolution, "periodic_orbit", leaves_the_cycle)  # (its shooting too)
     done = sprint_study.finish_point(args, half, study=study)
     assert done["success"] and done["resimulated_on_off_power_W"] is None
     assert "stopped at t = 0.2900 s" in done["resimulation_failed"]
+    assert done["periodic_orbit"]["converged"] is False and "stopped at t = 0.2900 s" in done["periodic_orbit"]["failed"]
     assert done["free_power_W"] >= done["on_off_power_W"] and done["energy_balance"]
     summary = sprint_study.write_outputs({"standard_130rpm": dict(done, key="standard_130rpm")}, study, tmp_path, 1.0)
     row = pd.read_csv(tmp_path / "power_cadence.csv").iloc[0]
     assert row.success and not row.resimulation_ok
     assert summary["points_failing_resimulation"] == {"standard_130rpm": None}
     assert summary["models"]["standard"]["optimal_cadence_rpm"] is None
+
+    class FoundOrbit:  # where the orbit is found, its power decides
+        def periodic_orbit(self):
+            return sprint.PeriodicOrbit(mean_power=0.999 * done["on_off_power_W"] / 2, converged=True, newton_iterations=3,
+                                        largest_defect=1e-8, largest_state_difference=0.01, state_difference_rms=1e-3,
+                                        multipliers=np.array([40.0, 0.5]), time_s=20.0)
+
+    checked = sprint_study._periodic_orbit_checked(dict(done), FoundOrbit(), sprint.SprintSettings(), study)
+    assert checked["periodic_orbit"]["power_W"] == pytest.approx(0.999 * done["on_off_power_W"])
+    assert checked["periodic_orbit"]["largest_floquet_multiplier"] == 40.0
+    sprint_study.write_outputs({"standard_130rpm": dict(checked, key="standard_130rpm")}, study, tmp_path, 1.0)
+    row = pd.read_csv(tmp_path / "power_cadence.csv").iloc[0]
+    assert row.resimulation_ok and row.resimulation_method == "periodic orbit"
 
 
 def test_a_revisit_is_re_simulated_in_its_first_stage():

@@ -302,6 +302,35 @@ def test_a_point_whose_resimulation_misses_the_tolerance_is_not_the_optimum(tmp_
     assert (tmp_path / "power_cadence.png").stat().st_size > 0
 
 
+def test_a_point_whose_one_cycle_misses_counts_by_its_periodic_orbit_only_where_that_was_found(tmp_path):
+    """A point one cycle misses by 1 % is trusted where the exact model's periodic orbit under its
+    STIM was found within the tolerance (the table says by which), and not where the orbit's
+    Newton iterations did not converge; its best exact power is the orbit's."""
+    from pathlib import Path
+
+    import pandas as pd
+
+    from problems.sprint_study import SprintStudySettings, write_outputs
+
+    point = Path(__file__).parent.parent / "results" / "van_soest" / "points" / "standard_120rpm.json"
+    r = json.loads(point.read_text())
+    p = 1.1 * r["on_off_power_W"]
+    orbit = {"power_W": 0.999 * p, "converged": True}
+    found = dict(r, cadence_rpm=130.0, on_off_power_W=p, resimulated_on_off_power_W=1.01 * p, periodic_orbit=orbit)
+    lost = dict(found, cadence_rpm=140.0, periodic_orbit=dict(orbit, converged=False))
+    settings = SprintStudySettings(cadences_rpm=(120.0, 130.0, 140.0), models=("standard",))
+    summary = write_outputs({"standard_120rpm": r, "standard_130rpm": found, "standard_140rpm": lost}, settings,
+                            tmp_path, 0.0)
+    table = pd.read_csv(tmp_path / "power_cadence.csv")
+    assert list(table.resimulation_ok) == [True, True, False]
+    assert list(table.resimulation_method) == ["one cycle", "periodic orbit", "one cycle"]
+    assert table.resimulation_error[1] == pytest.approx(-0.001)
+    s = summary["models"]["standard"]
+    assert s["optimal_cadence_rpm"] == 130.0 and s["cadences_trusted"] == 2
+    assert s["best_resimulated_cadence_rpm"] == 140.0 and s["best_resimulated_power_W"] == pytest.approx(1.01 * p)
+    assert summary["points_failing_resimulation"] == {"standard_140rpm": pytest.approx(0.01)}
+
+
 def test_a_branch_walk_replaces_points_only_where_it_gives_more_power(tmp_path, monkeypatch):
     """From 130 rpm: 120 (stored, weaker) is replaced and keeps its old power as the other branch,
     110 (not stored) is added, seeded by the new 120; upwards 140 gives more than stored in the NLP
