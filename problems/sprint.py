@@ -1318,9 +1318,9 @@ def continue_on_off(settings: SprintSettings, source, step_rpm=5.0, model=None, 
             if abs(c - target) < 1e-9:
                 return prob, sol, steps
     cap = smooth_step if is_smooth(source) else step_rpm  # the largest step of this walk's formulation
-    step, min_step = cap, (smooth_step / 8 if is_smooth(source) else min_step)
+    walk = _CadenceSteps(c, target, cap, smooth_step / 8 if is_smooth(source) else min_step)
     while True:
-        c_next = target if abs(target - c) <= step + 1e-9 else c + math.copysign(step, target - c)
+        c, c_next = walk.c, walk.next()
         prob = IsokineticSprint(replace(settings, cadence_rpm=float(c_next)), model)
         # the order update (a second solve when a phase collapsed) only where the walk ends
         last = abs(c_next - target) < 1e-9
@@ -1356,15 +1356,10 @@ def continue_on_off(settings: SprintSettings, source, step_rpm=5.0, model=None, 
             if again.success:
                 prob, sol = longer, again
         if sol.success:
-            source, c = sol, c_next
-            if abs(c - target) < 1e-9:
+            source = sol
+            if walk.converged(c_next):
                 return prob, sol, steps
-            step = min(2 * step, cap)  # a hard stretch of cadence need not last
-        elif (taken := abs(c_next - c)) / 2 >= min_step - 1e-9:
-            # half the step taken, not the step allowed: after a short last step (2.5 rpm left, 5
-            # allowed) halving the allowed one tried the same solve again (34 s of a sweep)
-            step = taken / 2
-        else:
+        elif not walk.failed(c_next):
             return prob, sol, steps
 
 
@@ -1379,9 +1374,9 @@ def continue_free(settings: SprintSettings, source, step_rpm=5.0, model=None, lo
         raise ValueError(f"step_rpm must be > 0, got {step_rpm}.")
     c, target = source.cadence_rpm, settings.cadence_rpm
     sol_src, period, stim = source.solution, source.period, _stim_function(source)
-    step, steps = step_rpm, []
+    walk, steps = _CadenceSteps(c, target, step_rpm, step_rpm / 8), []
     while True:
-        c_next = target if abs(target - c) <= step + 1e-9 else c + math.copysign(step, target - c)
+        c, c_next = walk.c, walk.next()
         prob = IsokineticSprint(replace(settings, cadence_rpm=float(c_next)), model)
         r = prob.period / period
         ocp = prob.build_free(guess={"stim": (lambda f, r: lambda t: f(np.asarray(t, float) / r))(stim, r)})
@@ -1391,14 +1386,39 @@ def continue_free(settings: SprintSettings, source, step_rpm=5.0, model=None, lo
         if log:
             log(f"    free STIM {c_next:g} rpm from {c:g}: {sol.status}")
         if sol.success:
-            c, sol_src, period, stim = c_next, sol.solution, prob.period, _stim_function(sol)
-            if abs(c - target) < 1e-9:
+            sol_src, period, stim = sol.solution, prob.period, _stim_function(sol)
+            if walk.converged(c_next):
                 return prob, sol, steps
-            step = min(2 * step, step_rpm)
-        elif (taken := abs(c_next - c)) / 2 >= step_rpm / 8 - 1e-9:
-            step = taken / 2  # (as continue_on_off: the step taken, halved)
-        else:
+        elif not walk.failed(c_next):
             return prob, sol, steps
+
+
+class _CadenceSteps:
+    """The steps of a walk in cadence from ``c`` to ``target`` [rpm]: at most ``cap``, doubled
+    again after a converged step (a hard stretch of cadence need not last), and after a failed one
+    half the step taken, not the step allowed (after a short last step, 2.5 rpm left of 5, halving
+    the allowed one tried the same solve again: 34 s of a sweep), down to ``min_step``."""
+
+    def __init__(self, c, target, cap, min_step):
+        self.c, self.target, self.cap, self.min_step, self.step = c, target, cap, min_step, cap
+
+    def next(self):
+        """The cadence [rpm] of the next step."""
+        c, target = self.c, self.target
+        return target if abs(target - c) <= self.step + 1e-9 else c + math.copysign(self.step, target - c)
+
+    def converged(self, c_next):
+        """The step to ``c_next`` converged: go on from there; True where that is the target."""
+        self.c, self.step = c_next, min(2 * self.step, self.cap)
+        return abs(c_next - self.target) < 1e-9
+
+    def failed(self, c_next):
+        """The step to ``c_next`` failed: halve it; False where it was the smallest."""
+        taken = abs(c_next - self.c)
+        if taken / 2 < self.min_step - 1e-9:
+            return False
+        self.step = taken / 2
+        return True
 
 
 def _stim_function(source):
