@@ -26,6 +26,7 @@ from dataclasses import dataclass, replace
 
 import casadi as ca
 import numpy as np
+from scipy import sparse
 from scipy.integrate import solve_ivp
 
 from ocp import Free, IpoptSolver, OptimalControlProblem
@@ -712,8 +713,9 @@ class IsokineticSprint:
 
     # ------------------------------------------------------------------ forward simulation (exact model)
     def _forward_functions(self):
-        """(dynamics with crank power, its Jacobian) of the exact model for :meth:`integrate_exact`,
-        each of one packed input z = (t, x, STIM, crank speed) and one output, compiled to C where
+        """(dynamics with crank power, its Jacobian, both stacked: the Jacobian column by column) of the
+        exact model for :meth:`integrate_exact` and :meth:`integrate_exact_sensitivity`, each of one
+        packed input z = (t, x, STIM, crank speed) and one output, compiled to C where
         ``settings.compiled_derivatives`` (ocp.compiled; the same values).  A call from Python costs
         per argument: 100 us a call as four inputs and two outputs, 84 packed, 52 compiled; a
         re-simulation makes ~12,000 (2.6-3.9 s unpacked, 1.8-2.4 s packed and compiled, 120-200 rpm)."""
@@ -723,7 +725,8 @@ class IsokineticSprint:
             z = ca.SX.sym("z", 1 + nx + n + 1)
             args = (z[0], z[1:1 + nx], z[1 + nx:1 + nx + n], z[-1])
             packed = (ca.Function("forward_packed", [z], [ca.vertcat(*F(*args))]),
-                      ca.Function("forward_packed_jac", [z], [J(*args)]))
+                      ca.Function("forward_packed_jac", [z], [J(*args)]),
+                      ca.Function("forward_packed_both", [z], [ca.vertcat(*F(*args), ca.vec(J(*args)))]))
             self._forward = tuple(compiled(g) for g in packed) if self.settings.compiled_derivatives else packed
         return self._forward
 
@@ -737,7 +740,7 @@ class IsokineticSprint:
         with the same error.  ``deadline``: a wall-clock time (``time.time()``) past which it stops
         with that error too (a pattern near a singular posture can take the stiff integrator
         minutes: the baseline search's fixed budget)."""
-        F, J = self._forward_functions()
+        F, J, _ = self._forward_functions()
         om = [self.omega]
         events = []
         if posture_limits:
@@ -760,31 +763,30 @@ class IsokineticSprint:
             work += y[-1]
         return x, work
 
-    def integrate_exact_sensitivity(self, x0, segments, scale, rtol=1e-8, atol=1e-9, sensitivity_atol=1e-4):
+    def integrate_exact_sensitivity(self, x0, segments, scale, rtol=1e-8, atol=1e-9, sensitivity_atol=1e-2):
         """:meth:`integrate_exact` with the sensitivity of the final state to the first ``len(scale)``
         components of x0 (the states: all of them, or without gamma/c where STIM acts on q, whose
         derivative is zero), by the variational equations integrated alongside, in units of ``scale``
         (D^-1 dx(end)/dx0 D, D = diag(scale), so that its entries are of order one for the error
         control).  Returns (final state, that sensitivity, crank work [J, one leg])."""
-        F, J = self._forward_functions()
+        _, J, FJ = self._forward_functions()
         om = [self.omega]
         nx, d = len(x0), len(scale)
         scale = np.asarray(scale, float)
+        unscale = scale[None, :] / scale[:, None]
         x, S, work = np.asarray(x0, float), np.eye(d), 0.0
         tolerances = np.concatenate([np.full(nx, atol), np.full(d * d, sensitivity_atol), [atol]])
         for a, b, u in segments:
-            def scaled_jacobian(t, y, u=u):
-                return np.array(J(np.concatenate(([t], y[:nx], u, om))))[:d, :d] * scale[None, :] / scale[:, None]
-
             def f(t, y, u=u):
-                dx = np.array(F(np.concatenate(([t], y[:nx], u, om)))).ravel()
-                return np.concatenate([dx[:nx], (scaled_jacobian(t, y) @ y[nx:-1].reshape(d, d)).ravel(), dx[nx:]])
+                out = FJ(np.concatenate(([t], y[:nx], u, om))).full().ravel()
+                G = out[nx + 1:].reshape(nx, nx, order="F")[:d, :d] * unscale
+                return np.concatenate([out[:nx], (G @ y[nx:-1].reshape(d, d)).ravel(), out[nx:nx + 1]])
 
             def jac(t, y, u=u):  # for Radau's Newton iterations: the sensitivity's dependence on x left out
-                out = np.zeros((len(y), len(y)))
-                out[:nx, :nx] = np.array(J(np.concatenate(([t], y[:nx], u, om))))
-                out[nx:-1, nx:-1] = np.kron(scaled_jacobian(t, y), np.eye(d))
-                return out
+                # (sparse: d copies of the state Jacobian; dense, its LU factorisations took half the time)
+                Jx = J(np.concatenate(([t], y[:nx], u, om))).full()
+                return sparse.block_diag([Jx, sparse.kron(Jx[:d, :d] * unscale, sparse.identity(d)), [[0.0]]],
+                                         format="csc")
 
             y = _radau_segment(f, jac, a, b, np.concatenate([x, S.ravel(), [0.0]]), rtol, tolerances)
             x, S = y[:nx], y[nx:-1].reshape(d, d)
@@ -1615,13 +1617,13 @@ class _PastDeadline(Exception):
 @dataclass
 class PeriodicOrbit:
     """What :meth:`SprintSolution.periodic_orbit` found: the mean crank power [W, one leg] on the
-    exact model's periodic orbit, whether Newton's method converged, its last largest arc defect
-    and the orbit's largest and RMS difference from the collocation's states at the arcs' starts
-    (scaled: foot angle [rad], foot velocity [10 rad/s], l_CE [l_opt], gamma/c), and the orbit's
-    Floquet multipliers (largest modulus first)."""
+    exact model's periodic orbit, whether Newton's method converged and in how many steps, its
+    last largest arc defect and the orbit's largest and RMS difference from the collocation's
+    states at the arcs' starts (scaled: foot angle [rad], foot velocity [10 rad/s], l_CE [l_opt],
+    gamma/c), and the orbit's Floquet multipliers (largest modulus first)."""
     mean_power: float
     converged: bool
-    newton_iterations: int
+    newton_steps: int
     largest_defect: float
     largest_state_difference: float
     state_difference_rms: float
@@ -2166,13 +2168,22 @@ class SprintSolution:
         """Mean crank power [W, one leg] of the optimal STIM applied to the exact model (hard
         switches for on/off, interval-wise constant STIM for free), integrated by scipy Radau over one
         cycle from the solution's initial state (single shooting: local errors of the collocation
-        grow along the cycle as fast as the orbit is unstable, :meth:`cycle_multipliers`)."""
+        grow along the cycle as fast as the orbit is unstable: :meth:`periodic_orbit`)."""
+        return self.resimulate_cycle()[0]
+
+    def resimulate_cycle(self):
+        """(:meth:`resimulate`'s power [W, one leg], how far that cycle ends from where it started:
+        the largest scaled state difference, :meth:`_state_scale`; None for smooth switches).  Where
+        it does not return to its start, the exact model's cycle lies elsewhere and one cycle's power
+        is not its power (standard 60 rpm: ends 0.012 away, +0.02 % in one cycle, +0.72 % on the
+        periodic orbit)."""
         prob, sol = self.problem, self.solution
         x0 = self.state_at(sol.phases[0].start_time)
         if self.kind == SMOOTH:  # hard switches at the optimal angles: SPEC 4.2's check of smooth on/off
-            return prob.forward_power(self.on_off_angles(), cycles=1, x0=x0)
-        _, work = prob.integrate_exact(x0, [seg for _, segs in self._stim_segments() for seg in segs])
-        return work / prob.period
+            return prob.forward_power(self.on_off_angles(), cycles=1, x0=x0), None
+        x, work = prob.integrate_exact(x0, [seg for _, segs in self._stim_segments() for seg in segs])
+        dim, scale = self._state_scale(x0)
+        return work / prob.period, float(np.abs((x[:dim] - x0[:dim]) / scale).max())
 
     def _stim_segments(self):
         """Per phase of positive length: (its solution, [(t_start, t_end, STIM)]) of constant STIM."""
@@ -2201,28 +2212,6 @@ class SprintSolution:
         work = sum(prob.integrate_exact(self.state_at(ps.start_time), segs)[1] for ps, segs in self._stim_segments())
         return work / prob.period
 
-    def cycle_multipliers(self, rel_step=1e-6):
-        """Floquet multipliers of the optimum's periodic orbit under its own STIM in the exact model:
-        the eigenvalues of the one-cycle map's Jacobian (monodromy matrix, forward differences of
-        scipy Radau over the cycle) in (foot angle, foot velocity, l_CE, gamma/c), largest modulus
-        first.  Beyond 1 the orbit is open-loop unstable: a perturbation grows by that factor per
-        revolution, and so does a re-simulation's departure from it (:meth:`resimulate`)."""
-        if self.kind == SMOOTH:
-            raise ValueError("cycle_multipliers needs phases; this is a smooth on/off solution.")
-        prob = self.problem
-        segs = [seg for _, ss in self._stim_segments() for seg in ss]
-        x0 = self.state_at(self.solution.phases[0].start_time)
-        f0 = prob.integrate_exact(x0, segs)[0]
-        dim, scale = self._state_scale(x0)
-        M = np.zeros((dim, dim))
-        for j in range(dim):
-            h = rel_step * scale[j]
-            x = x0.copy()
-            x[j] += h
-            M[:, j] = (prob.integrate_exact(x, segs)[0][:dim] - f0[:dim]) / h
-        mu = np.linalg.eigvals(M)
-        return mu[np.argsort(-np.abs(mu))]
-
     def _state_scale(self, x0):
         """(number of states, their scale): foot angle [rad] 1, foot velocity [rad/s] 10, l_CE l_opt,
         gamma/c 1 (no state where STIM acts on q)."""
@@ -2235,12 +2224,14 @@ class SprintSolution:
         """The exact model's periodic orbit under this optimum's STIM (hard switches), found by
         multiple shooting with scipy Radau: the cycle cut into ``arcs`` arcs of equal time, each
         arc's start state solved by Newton's method (sensitivities from the variational equations)
-        from the collocation's states until every arc ends within ``tolerance`` (scaled as in
-        :meth:`cycle_multipliers`) of the next arc's start.  Where the orbit is open-loop
-        unstable, one cycle from the collocation's start (:meth:`resimulate`) departs from it; this
-        orbit does not, so its mean power is the exact model's for this STIM.  Returns a
-        :class:`PeriodicOrbit`; ``converged`` False if Newton did not reach ``tolerance`` in
-        ``max_newton`` iterations."""
+        from the collocation's states until every arc ends within ``tolerance`` (scaled:
+        :meth:`_state_scale`) of the next arc's start.  Where the orbit is open-loop unstable, one
+        cycle from the collocation's start (:meth:`resimulate`) departs from it; where it is
+        stable, one cycle still carries the collocation's start (standard 60 rpm: +0.02 % one
+        cycle, +0.72 % on the orbit the exact model settles to), so this orbit's mean power is the
+        exact model's for this STIM.  Returns a :class:`PeriodicOrbit` with the orbit's Floquet
+        multipliers (from the last pass's sensitivities); ``converged`` False if ``max_newton``
+        steps did not reach ``tolerance``."""
         if self.kind == SMOOTH:
             raise ValueError("periodic_orbit needs phases; this is a smooth on/off solution.")
         t0 = time.perf_counter()
@@ -2254,7 +2245,7 @@ class SprintSolution:
         collocation = np.array([x[:dim] / scale for x in starts])
         X = collocation.copy()  # scaled arc start states
         tail = starts[0][dim:]
-        for iteration in range(max_newton + 1):
+        for step in range(max_newton + 1):
             ends, sens, work = [], [], 0.0
             for k in range(arcs):
                 x, S, w = prob.integrate_exact_sensitivity(np.concatenate([X[k] * scale, tail]), pieces[k], scale)
@@ -2263,21 +2254,21 @@ class SprintSolution:
                 work += w
             defect = np.array(ends) - np.roll(X, -1, axis=0)
             largest = float(np.abs(defect).max())
-            if largest <= tolerance or iteration == max_newton:
+            if largest <= tolerance or step == max_newton:
                 break
             # Newton on (X_k): G_k dX_k - dX_{k+1} = -defect_k, a block-cyclic system of arcs x dim
             A = np.zeros((arcs * dim, arcs * dim))
-            for k in range(arcs):
-                rows = slice(k * dim, (k + 1) * dim)
-                A[rows, rows] = sens[k]
-                A[rows, ((k + 1) % arcs) * dim:((k + 1) % arcs + 1) * dim] -= np.eye(dim)
+            for k, G in enumerate(sens):
+                A[k * dim:(k + 1) * dim, k * dim:(k + 1) * dim] = G
+                j = (k + 1) % arcs
+                A[k * dim:(k + 1) * dim, j * dim:(j + 1) * dim] -= np.eye(dim)
             X = X + np.linalg.solve(A, -defect.ravel()).reshape(arcs, dim)
         monodromy = np.eye(dim)
         for S in sens:
             monodromy = S @ monodromy
         mu = np.linalg.eigvals(monodromy)  # (a similarity transform of the unscaled one: same eigenvalues)
         difference = X - collocation
-        return PeriodicOrbit(mean_power=work / period, converged=largest <= tolerance, newton_iterations=iteration,
+        return PeriodicOrbit(mean_power=work / period, converged=largest <= tolerance, newton_steps=step,
                              largest_defect=largest, largest_state_difference=float(np.abs(difference).max()),
                              state_difference_rms=float(np.sqrt(np.mean(difference ** 2))),
                              multipliers=mu[np.argsort(-np.abs(mu))], time_s=time.perf_counter() - t0)

@@ -128,6 +128,12 @@ class SprintStudySettings:
     # hard switches (scipy, exact model) reproduces its mean power within this fraction (SPEC 5,
     # issue 4: 0.5 %); others are listed in the summary and drawn as open circles
     resimulation_tolerance: float = 5e-3
+    # ... and only if that one cycle also ends within this of where it started (the largest state
+    # difference, scaled: foot angle [rad], foot velocity [10 rad/s], l_CE [l_opt], gamma/c); else,
+    # or where its power misses, the exact model's periodic orbit under the same STIM decides
+    # (SprintSolution.periodic_orbit, ~20 s).  Standard 60 rpm: one cycle +0.02 %, ending 0.012
+    # away; its orbit +0.72 %.  Of the 38 stored points 9 end further than 1e-2 (2026-12-20)
+    resimulation_state_tolerance: float = 1e-2
     # where the on/off walk of a standard point fails: walk free STIM from the seed to the point's
     # cadence and solve on/off from it (_on_off_by_free_stim)
     free_stim_route: bool = True
@@ -216,7 +222,8 @@ class SprintStudySettings:
             raise ValueError(f"branch_jump_per_rpm must be > 0 or None, got {self.branch_jump_per_rpm}.")
         if self.solve_wall_time_s is not None and not self.solve_wall_time_s > 0:
             raise ValueError(f"solve_wall_time_s must be > 0 [s] or None, got {self.solve_wall_time_s}.")
-        for name in ("cadence_step_rpm", "smooth_cadence_step_rpm", "resimulation_tolerance"):
+        for name in ("cadence_step_rpm", "smooth_cadence_step_rpm", "resimulation_tolerance",
+                     "resimulation_state_tolerance"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}.")
 
@@ -565,24 +572,32 @@ def _resimulated(out, on_off, settings):
     followed back to 60-110 rpm).  Such a point stays solved but does not count for the optimal
     cadence; before, it failed after its solve."""
     try:
-        out["resimulated_on_off_power_W"] = settings.legs * on_off.resimulate()
+        power, gap = on_off.resimulate_cycle()
+        out["resimulated_on_off_power_W"], out["resimulated_cycle_gap"] = settings.legs * power, gap
     except ForwardSimulationError as exc:
         out["resimulated_on_off_power_W"] = None
         out["resimulation_failed"] = str(exc)
     return out
 
 
+def one_cycle_within(point, study: "SprintStudySettings"):
+    """Whether a point's one-cycle re-simulation ran, reproduced its NLP power within
+    ``study.resimulation_tolerance`` and ended within ``study.resimulation_state_tolerance`` of its
+    start (points re-simulated before that was recorded: by their power alone)."""
+    single, gap = point.get("resimulated_on_off_power_W"), point.get("resimulated_cycle_gap")
+    return (single is not None and abs(single / point["on_off_power_W"] - 1) <= study.resimulation_tolerance
+            and (gap is None or gap <= study.resimulation_state_tolerance))
+
+
 def _periodic_orbit_checked(out, on_off, settings, study):
     """``out`` with ``periodic_orbit`` where the one-cycle re-simulation (:func:`_resimulated`)
-    stopped or missed the NLP's power by more than ``study.resimulation_tolerance``: the exact
+    stopped, missed the NLP's power or did not return to its start (:func:`one_cycle_within`): the exact
     model's periodic orbit under the same STIM by multiple shooting (``SprintSolution.periodic_orbit``,
     ~20 s), its mean power [W, all legs] and how far its states lie from the collocation's.  An
     open-loop unstable optimum (the upper branch without activation dynamics at 130-170 rpm:
     multipliers of 100-500 a cycle) is a true cycle of the exact model that one cycle from the
     collocation's start leaves; this finds it instead of starting near it."""
-    single = out.get("resimulated_on_off_power_W")
-    if is_smooth(on_off) or (single is not None
-                             and abs(single / out["on_off_power_W"] - 1) <= study.resimulation_tolerance):
+    if is_smooth(on_off) or one_cycle_within(out, study):
         out.pop("periodic_orbit", None)
         return out
     try:
@@ -591,7 +606,7 @@ def _periodic_orbit_checked(out, on_off, settings, study):
         out["periodic_orbit"] = {"converged": False, "failed": str(exc)}
         return out
     out["periodic_orbit"] = {"power_W": settings.legs * orbit.mean_power, "converged": orbit.converged,
-                             "newton_iterations": orbit.newton_iterations, "largest_defect": orbit.largest_defect,
+                             "newton_steps": orbit.newton_steps, "largest_defect": orbit.largest_defect,
                              "largest_state_difference": orbit.largest_state_difference,
                              "state_difference_rms": orbit.state_difference_rms,
                              "largest_floquet_multiplier": float(np.abs(orbit.multipliers[0])), "time_s": orbit.time_s}
@@ -1004,12 +1019,17 @@ def _between_trusted(cadence, grid, trusted):
 def exact_cycle_power(point):
     """(a point's mean power [W, all legs] in the exact model under its on/off angles with hard
     switches, how it was found): on its periodic orbit where one cycle from the collocation's start
-    missed the NLP's power and the orbit was found (:func:`_periodic_orbit_checked`), else that
-    one cycle ("one cycle"; None if it stopped or was not run)."""
-    orbit = point.get("periodic_orbit") or {}
-    if orbit.get("converged"):
+    did not pass (:func:`one_cycle_within`) and the orbit was found (:func:`_periodic_orbit_checked`), else that
+    one cycle ("one cycle"; None if it stopped or was not run; :data:`ORBIT_NOT_FOUND` where the
+    orbit was looked for and not found)."""
+    orbit = point.get("periodic_orbit")
+    if orbit is not None and orbit.get("converged"):
         return orbit["power_W"], "periodic orbit"
-    return point.get("resimulated_on_off_power_W"), "one cycle"
+    return point.get("resimulated_on_off_power_W"), ("one cycle" if orbit is None else ORBIT_NOT_FOUND)
+
+
+# a point whose one cycle did not pass and whose periodic orbit was not found: not trusted
+ORBIT_NOT_FOUND = "one cycle; its periodic orbit not found"
 
 
 def _exact_power(point):
@@ -1124,7 +1144,8 @@ def write_outputs(results, settings, out: Path, wall_time):
     # missed); a solved point outside the tolerance is not trusted
     err = table.exact_power_W.astype(float) / table.on_off_power_W.astype(float) - 1.0
     table["resimulation_error"] = err
-    table["resimulation_ok"] = table.success & (err.abs() <= settings.resimulation_tolerance)
+    table["resimulation_ok"] = (table.success & (err.abs() <= settings.resimulation_tolerance)
+                                & (table.resimulation_method != ORBIT_NOT_FOUND))
     table.to_csv(out / "power_cadence.csv", index=False, float_format="%.6g")
     summary = {"wall_time_s": wall_time, "settings": asdict(settings), "models": {},
                "failed_points": [k for k, r in results.items() if r is not None and not r.get("success")],

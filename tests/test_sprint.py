@@ -37,7 +37,7 @@ def test_resimulation_functions_are_the_exact_model(solved):
     the exact model's Functions give, at states and STIM along the optimum."""
     prob, res = solved
     F, J = prob._functions["forward"], prob._functions["forward_jac"]
-    packed, packed_jac = prob._forward_functions()
+    packed, packed_jac, both = prob._forward_functions()
     sol = res["on_off"]
     rng = np.random.default_rng(0)
     for t in np.linspace(0.0, prob.period, 7)[:-1]:
@@ -47,6 +47,8 @@ def test_resimulation_functions_are_the_exact_model(solved):
         assert np.allclose(out, np.append(np.array(dx).ravel(), float(power)), rtol=1e-12, atol=1e-12)
         jac = np.array(packed_jac(np.concatenate(([t], x, u, [prob.omega]))))
         assert np.allclose(jac, np.array(J(t, x, u, prob.omega)), rtol=1e-12, atol=1e-9)
+        stacked = np.array(both(np.concatenate(([t], x, u, [prob.omega])))).ravel()
+        assert np.array_equal(stacked, np.concatenate([out, jac.ravel(order="F")]))
 
 
 def test_energy_bookkeeping_closes(solved):
@@ -111,12 +113,15 @@ def test_forward_simulation_from_its_own_start_reaches_the_optimal_power(solved)
 
 def test_the_optimal_cycle_is_stable_and_reproduced_phase_by_phase(solved):
     """Standard model: each phase re-simulated from the optimum's own state reproduces the power
-    within 0.5 %, and the orbit is open-loop stable (every Floquet multiplier inside the unit
-    circle), which is why the one-cycle re-simulation and the paper's settling check agree."""
+    within 0.5 %, and the exact model's periodic orbit under the optimal STIM is open-loop stable
+    (every Floquet multiplier inside the unit circle), which is why the one-cycle re-simulation and
+    the paper's settling check agree; that orbit's power is the NLP's within 0.5 %."""
     _, res = solved
     on_off = res["on_off"]
     assert on_off.resimulate_by_phase() == pytest.approx(on_off.mean_power, rel=5e-3)
-    mu = on_off.cycle_multipliers()
+    orbit = on_off.periodic_orbit()
+    mu = orbit.multipliers
+    assert orbit.converged and orbit.mean_power == pytest.approx(on_off.mean_power, rel=5e-3)
     assert mu.size == 2 + 2 * 8 and np.all(np.diff(np.abs(mu)) <= 1e-12)
     assert np.abs(mu[0]) < 1.0
 
@@ -163,7 +168,7 @@ def test_the_upper_branch_without_activation_dynamics_is_open_loop_unstable():
     assert multiple == pytest.approx(sol.mean_power, rel=5e-3)
     assert abs(single / sol.mean_power - 1) > 5e-3
     orbit = sol.periodic_orbit()
-    assert orbit.converged and orbit.largest_defect <= 1e-6 and 1 <= orbit.newton_iterations <= 5
+    assert orbit.converged and orbit.largest_defect <= 1e-6 and 1 <= orbit.newton_steps <= 5
     assert orbit.mean_power == pytest.approx(sol.mean_power, rel=5e-3)
     assert orbit.state_difference_rms < 0.02  # (scaled: l_CE in l_opt, foot angle in rad)
     assert orbit.multipliers.size == 2 + 8 and np.abs(orbit.multipliers[0]) > 1.0
@@ -1063,7 +1068,7 @@ def test_a_failed_re_simulation_leaves_the_point_solved_but_not_trusted(monkeypa
     def leaves_the_cycle(self):
         raise sprint.ForwardSimulationError(0.29, "Required step size is less than spacing between numbers.")
 
-    monkeypatch.setattr(sprint.SprintSolution, "resimulate", leaves_the_cycle)
+    monkeypatch.setattr(sprint.SprintSolution, "resimulate_cycle", leaves_the_cycle)
     monkeypatch.setattr(sprint.SprintSolution, "periodic_orbit", leaves_the_cycle)  # (its shooting too)
     done = sprint_study.finish_point(args, half, study=study)
     assert done["success"] and done["resimulated_on_off_power_W"] is None
@@ -1078,7 +1083,7 @@ def test_a_failed_re_simulation_leaves_the_point_solved_but_not_trusted(monkeypa
 
     class FoundOrbit:  # where the orbit is found, its power decides
         def periodic_orbit(self):
-            return sprint.PeriodicOrbit(mean_power=0.999 * done["on_off_power_W"] / 2, converged=True, newton_iterations=3,
+            return sprint.PeriodicOrbit(mean_power=0.999 * done["on_off_power_W"] / 2, converged=True, newton_steps=3,
                                         largest_defect=1e-8, largest_state_difference=0.01, state_difference_rms=1e-3,
                                         multipliers=np.array([40.0, 0.5]), time_s=20.0)
 

@@ -305,11 +305,13 @@ def test_a_point_whose_resimulation_misses_the_tolerance_is_not_the_optimum(tmp_
 def test_a_point_whose_one_cycle_misses_counts_by_its_periodic_orbit_only_where_that_was_found(tmp_path):
     """A point one cycle misses by 1 % is trusted where the exact model's periodic orbit under its
     STIM was found within the tolerance (the table says by which), and not where the orbit's
-    Newton iterations did not converge; its best exact power is the orbit's."""
+    Newton iterations did not converge; one whose one cycle passes in power but does not return
+    to its start is judged by its orbit (here 0.8 % off: not trusted)."""
     from pathlib import Path
 
     import pandas as pd
 
+    from problems import sprint_study
     from problems.sprint_study import SprintStudySettings, write_outputs
 
     point = Path(__file__).parent.parent / "results" / "van_soest" / "points" / "standard_120rpm.json"
@@ -318,17 +320,24 @@ def test_a_point_whose_one_cycle_misses_counts_by_its_periodic_orbit_only_where_
     orbit = {"power_W": 0.999 * p, "converged": True}
     found = dict(r, cadence_rpm=130.0, on_off_power_W=p, resimulated_on_off_power_W=1.01 * p, periodic_orbit=orbit)
     lost = dict(found, cadence_rpm=140.0, periodic_orbit=dict(orbit, converged=False))
-    settings = SprintStudySettings(cadences_rpm=(120.0, 130.0, 140.0), models=("standard",))
-    summary = write_outputs({"standard_120rpm": r, "standard_130rpm": found, "standard_140rpm": lost}, settings,
-                            tmp_path, 0.0)
+    # one cycle within the power's tolerance but not back at its start: its orbit decides
+    elsewhere = dict(found, cadence_rpm=110.0, resimulated_on_off_power_W=1.001 * p, resimulated_cycle_gap=0.05,
+                     periodic_orbit=dict(orbit, power_W=1.008 * p))
+    settings = SprintStudySettings(cadences_rpm=(110.0, 120.0, 130.0, 140.0), models=("standard",))
+    assert not sprint_study.one_cycle_within(elsewhere, settings)
+    assert sprint_study.one_cycle_within(dict(elsewhere, resimulated_cycle_gap=0.005), settings)
+    summary = write_outputs({"standard_110rpm": elsewhere, "standard_120rpm": r, "standard_130rpm": found,
+                             "standard_140rpm": lost}, settings, tmp_path, 0.0)
     table = pd.read_csv(tmp_path / "power_cadence.csv")
-    assert list(table.resimulation_ok) == [True, True, False]
-    assert list(table.resimulation_method) == ["one cycle", "periodic orbit", "one cycle"]
-    assert table.resimulation_error[1] == pytest.approx(-0.001)
+    assert list(table.resimulation_ok) == [False, True, True, False]
+    assert list(table.resimulation_method) == ["periodic orbit", "one cycle", "periodic orbit",
+                                               "one cycle; its periodic orbit not found"]
+    assert table.resimulation_error[2] == pytest.approx(-0.001) and table.resimulation_error[0] == pytest.approx(0.008)
     s = summary["models"]["standard"]
     assert s["optimal_cadence_rpm"] == 130.0 and s["cadences_trusted"] == 2
     assert s["best_resimulated_cadence_rpm"] == 140.0 and s["best_resimulated_power_W"] == pytest.approx(1.01 * p)
-    assert summary["points_failing_resimulation"] == {"standard_140rpm": pytest.approx(0.01)}
+    assert summary["points_failing_resimulation"] == {"standard_110rpm": pytest.approx(0.008),
+                                                      "standard_140rpm": pytest.approx(0.01)}
 
 
 def test_a_branch_walk_replaces_points_only_where_it_gives_more_power(tmp_path, monkeypatch):

@@ -16,7 +16,7 @@ import argparse
 import time
 from pathlib import Path
 
-from stored_point_runs import add_points_option, point_keys, resolved, run_over_points, save_table
+from stored_point_runs import add_points_option, point_keys, reported, resolved, run_over_points, save_table
 
 
 def doubled(path, max_iter):
@@ -62,7 +62,4 @@ if __name__ == "__main__":
     ap.add_argument("--max-iter", type=int, default=400)
     add_points_option(ap)
     a = ap.parse_args()
-    try:
-        main(a.folder, a.workers, a.max_iter, point_keys(a.points))
-    except ValueError as exc:  # an unknown point: say which
-        ap.error(str(exc))
+    reported(ap, main, a.folder, a.workers, a.max_iter, point_keys(a.points))

@@ -3,13 +3,14 @@ their re-simulation.
 
 For each stored on/off point (phases), solved again at its own cadence from its stored seed (the
 same NLP, started at the optimum): the mean crank power re-simulated in the exact model by single
-shooting over one cycle (``SprintSolution.resimulate``, the check of SPEC 5) and by multiple
-shooting, each phase from the optimum's own state (``resimulate_by_phase``), and the Floquet
-multipliers of the periodic orbit under the optimal STIM (``cycle_multipliers``).  Writes
+shooting over one cycle (``SprintSolution.resimulate``, the check of SPEC 5), phase by phase, each
+phase from the optimum's own state (``resimulate_by_phase``), and on the exact model's periodic
+orbit under the optimal STIM (``periodic_orbit``: multiple shooting, Newton), with that orbit's
+Floquet multipliers.  Writes
 ``orbit_stability.csv`` and ``orbit_stability.png`` next to the points folder.
 
 Run: .venv/bin/python tools/orbit_stability.py [--folder results/van_soest] [--workers 2] [--points standard_60rpm,...]
-(about 8 min for the 38 committed points on 2 quiet cores, 11 min with other runs beside it).
+(about 10 min for the 38 committed points on 2 quiet cores).
 """
 from __future__ import annotations
 
@@ -18,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from stored_point_runs import add_points_option, point_keys, resolved, run_over_points, save_table
+from stored_point_runs import add_points_option, point_keys, reported, resolved, run_over_points, save_table
 
 
 def analyse(path):
@@ -29,15 +30,20 @@ def analyse(path):
     if not sol.success:
         return row
     p = sol.mean_power
-    mu = sol.cycle_multipliers()
+    orbit = sol.periodic_orbit()
+    mu = orbit.multipliers
     legs = prob.settings.legs
     row.update({"on_off_power_W": legs * p, "stored_on_off_power_W": point["on_off_power_W"],
                 "single_shooting_power_W": legs * sol.resimulate(),
                 "multiple_shooting_power_W": legs * sol.resimulate_by_phase(),
+                "periodic_orbit_power_W": legs * orbit.mean_power if orbit.converged else None,
+                "periodic_orbit_newton_iterations": orbit.newton_steps,
+                "periodic_orbit_state_difference_rms": orbit.state_difference_rms,
                 "largest_floquet_multiplier": float(np.abs(mu[0])),
                 "second_floquet_multiplier": float(np.abs(mu[1]))})
-    row["single_shooting_error"] = row["single_shooting_power_W"] / row["on_off_power_W"] - 1
-    row["multiple_shooting_error"] = row["multiple_shooting_power_W"] / row["on_off_power_W"] - 1
+    for k in ("single_shooting", "multiple_shooting", "periodic_orbit"):
+        q = row[f"{k}_power_W"]
+        row[f"{k}_error"] = None if q is None else q / row["on_off_power_W"] - 1
     return row
 
 
@@ -45,8 +51,10 @@ def describe(row):
     mu = row.get("largest_floquet_multiplier")
     if mu is None:
         return row["status"]
+    orbit = row["periodic_orbit_error"]
     return (f"|mu| {mu:.3g}, one cycle {100 * row['single_shooting_error']:+.2f} %, phase by phase "
-            f"{100 * row['multiple_shooting_error']:+.3f} %")
+            f"{100 * row['multiple_shooting_error']:+.3f} %, periodic orbit "
+            + ("not found" if orbit is None else f"{100 * orbit:+.3f} %"))
 
 
 def figure(table, out):
@@ -62,6 +70,8 @@ def figure(table, out):
         line, = b.plot(g.cadence_rpm, 100 * g.single_shooting_error, "o-", label=f"{model.replace('_', ' ')}: one cycle")
         b.plot(g.cadence_rpm, 100 * g.multiple_shooting_error, "x--", color=line.get_color(),
                label=f"{model.replace('_', ' ')}: phase by phase")
+        b.plot(g.cadence_rpm, 100 * g.periodic_orbit_error.astype(float), "s:", ms=4, color=line.get_color(),
+               label=f"{model.replace('_', ' ')}: periodic orbit")
     a.axhline(1.0, color="k", lw=0.8)
     a.set(xlabel="cadence [rpm]", ylabel="largest |Floquet multiplier|",
           title="open-loop stability of the optimal cycle")
@@ -89,7 +99,4 @@ if __name__ == "__main__":
     ap.add_argument("--workers", type=int, default=2)
     add_points_option(ap)
     a = ap.parse_args()
-    try:
-        main(a.folder, a.workers, point_keys(a.points))
-    except ValueError as exc:  # an unknown point: say which
-        ap.error(str(exc))
+    reported(ap, main, a.folder, a.workers, point_keys(a.points))

@@ -77,6 +77,15 @@ def add_points_option(parser):
                         "standard_60rpm,standard_70rpm), their rows replaced in the existing table")
 
 
+def reported(parser, run, *args, **kwargs):
+    """``run(*args, **kwargs)``, a ValueError (an unknown ``--points`` key: it names the key and the
+    fix) reported as ``parser``'s usage error."""
+    try:
+        return run(*args, **kwargs)
+    except ValueError as exc:
+        parser.error(str(exc))
+
+
 def point_keys(text):
     """``--points`` of the tools: comma-separated point keys, or None (every point)."""
     return [k for k in text.split(",") if k] if text else None
