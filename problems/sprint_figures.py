@@ -44,13 +44,13 @@ def make_figures(results, table, summary, settings, out: Path):
         if t.empty:
             continue
         good, bad = t[t.resimulation_ok], t[~t.resimulation_ok]
-        orbit = good.resimulation_method == "periodic orbit"  # one cycle from the start left the cycle
+        orbit = good.resimulation_method == "periodic orbit"  # one cycle from the start did not return to it
         ax.plot(t.cadence_rpm, t.on_off_power_W, "-", lw=1)
         color = ax.lines[-1].get_color()
         ax.plot(good.cadence_rpm[~orbit], good.on_off_power_W[~orbit], "o", color=color, label=f"on/off, {LABELS[m]}")
         if orbit.any():
             ax.plot(good.cadence_rpm[orbit], good.on_off_power_W[orbit], "s", color=color, ms=5,
-                    label=f"on/off, {LABELS[m]}, open-loop unstable: its periodic orbit re-simulated")
+                    label=f"on/off, {LABELS[m]}, re-simulated on its periodic orbit (one cycle did not return)")
         ax.plot(t.cadence_rpm, t.free_power_W, ":", color=color, label=f"free STIM, {LABELS[m]}")
         if not bad.empty:
             ax.plot(bad.cadence_rpm, bad.on_off_power_W, "o", mfc="none", color=color,
