@@ -15,7 +15,7 @@ import argparse
 import json
 from pathlib import Path
 
-from stored_point_runs import add_points_option, point_keys, reported, resolved, run_over_points
+from stored_point_runs import add_points_option, differs_from_stored, point_keys, reported, resolved, run_over_points
 
 
 def check(path):
@@ -30,10 +30,9 @@ def check(path):
     if found is None:
         return dict(row, status="left alone (smooth switches)")
     prob, on_off, row, d = found
-    if not on_off.success or abs(on_off.mean_power_legs - d["on_off_power_W"]) > 1e-6 * abs(d["on_off_power_W"]):
-        return dict(row, status=f"left alone: its optimum solved again gives "
-                                f"{on_off.mean_power_legs if on_off.success else on_off.status} "
-                                f"(stored {d['on_off_power_W']:.4f} W)")
+    why = differs_from_stored(on_off, d)
+    if why:
+        return dict(row, status=why)
     before = d.get("resimulated_on_off_power_W")
     _resimulated(d, on_off, prob.settings)
     _periodic_orbit_checked(d, on_off, prob.settings, SprintStudySettings())

@@ -20,7 +20,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from stored_point_runs import resolved, run_over_points
+from stored_point_runs import differs_from_stored, resolved, run_over_points
 
 
 def bound_of(path, study_bound_max_iter):
@@ -31,11 +31,9 @@ def bound_of(path, study_bound_max_iter):
     if found is None:
         return None
     prob, on_off, row, d = found
-    if not on_off.success or abs(on_off.mean_power_legs - d["on_off_power_W"]) > 1e-6 * abs(d["on_off_power_W"]):
-        row.update(status=f"left alone: its optimum solved again gives "
-                          f"{on_off.mean_power_legs if on_off.success else on_off.status} (stored "
-                          f"{d['on_off_power_W']:.4f} W)")
-        return row
+    why = differs_from_stored(on_off, d)
+    if why:
+        return dict(row, status=why)
     t = time.perf_counter()
     bound = IsokineticSprint(replace(prob.settings, max_iter=study_bound_max_iter), prob.model).solve_free_bound(on_off)
     before = {k: d.get(k) for k in ("free_power_W", "free_bound_status", "free_bound_solve_s")}

@@ -24,6 +24,17 @@ def resolved(path, max_iter=None):
     return prob, sol, {"model": d["model"], "cadence_rpm": d["cadence_rpm"], "status": sol.status}, d
 
 
+def differs_from_stored(on_off, point, rel_tol=1e-6):
+    """Why ``on_off``, a stored point solved again from its seed (:func:`resolved`), is not the
+    stored optimum (failed, or its power off by more than ``rel_tol``, relative), or None: a tool
+    that writes into the point leaves such a point alone."""
+    stored = point["on_off_power_W"]
+    if on_off.success and abs(on_off.mean_power_legs - stored) <= rel_tol * abs(stored):
+        return None
+    got = on_off.mean_power_legs if on_off.success else on_off.status
+    return f"left alone: its optimum solved again gives {got} (stored {stored:.4f} W)"
+
+
 def run_over_points(folder, analyse, describe, workers=2, *args, keys=None):
     """``analyse(path, *args)`` -> row dict (or None) for every point in ``<folder>/points`` (or only
     the points named in ``keys``, e.g. standard_80rpm), in ``workers`` processes; ``describe(row)``
