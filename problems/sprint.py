@@ -1303,7 +1303,11 @@ def continue_on_off(settings: SprintSettings, source, step_rpm=5.0, model=None, 
     activation dynamics: +31 % in its first 300 iterations, then converged in 311, 1425 -> 1872 W;
     230 -> 235 rpm standard: +28 %, converged in 773, 769 -> 1024 W).  A restart from the failed
     last iterate did not (Error_In_Step_Computation after 120; out of 1500), hence the same solve
-    with the longer budget.  None: off."""
+    with the longer budget.  None: off.
+    A failed walk's solution carries ``reached``: the last converged step's on/off solution (None
+    if no step converged), where a sweep can go on from (the standard walk 220 -> 230 rpm of a
+    sweep from scratch changed branch at 226.25 rpm, then failed; the walk to 240 rpm repeated
+    those steps, 200 s, to continue from there)."""
     if not step_rpm > 0:
         raise ValueError(f"step_rpm must be > 0, got {step_rpm}.")
     min_step = step_rpm / 8 if min_step_rpm is None else min_step_rpm
@@ -1320,6 +1324,7 @@ def continue_on_off(settings: SprintSettings, source, step_rpm=5.0, model=None, 
             if abs(c - target) < 1e-9:
                 return prob, sol, steps
     cap = smooth_step if is_smooth(source) else step_rpm  # the largest step of this walk's formulation
+    reached = None
     walk = _CadenceSteps(c, target, cap, smooth_step / 8 if is_smooth(source) else min_step)
     while True:
         c, c_next = walk.c, walk.next()
@@ -1358,10 +1363,11 @@ def continue_on_off(settings: SprintSettings, source, step_rpm=5.0, model=None, 
             if again.success:
                 prob, sol = longer, again
         if sol.success:
-            source = sol
+            source = reached = sol
             if walk.converged(c_next):
                 return prob, sol, steps
         elif not walk.failed(c_next):
+            sol.reached = reached
             return prob, sol, steps
 
 

@@ -183,6 +183,15 @@ class SprintStudySettings:
     # sweeps from scratch ended there, halving their steps 7-9 times (45-110 s a point); given 1500
     # the first such step converged onto the other branch in 311 and 773 iterations (both models)
     branch_change_max_iter: int | None = 1500
+    # a walk that fails after one of its steps changed branch (``branch_jump``: the step taken with
+    # ``branch_change_max_iter``, or one that gained more than ``branch_jump_per_rpm``) leaves that
+    # step's optimum as a waypoint: an off-grid point on the new branch that seeds the points still
+    # to solve and is followed back (follow_new_branch) like a jump, and the free-STIM route is not
+    # taken (the walk is not trapped: it found a branch).  In the sweep from scratch of 2026-12-20
+    # (47cf599) the standard walk 220 -> 230 rpm changed branch at 226.25 rpm and then failed; the
+    # free-STIM route failed after it (~330 s), and 240 rpm, waiting for 230, then walked the same
+    # steps from 220 to 226.25 rpm again (~200 s) before going on to 240 in 5 rpm steps
+    waypoints: bool = True
     # IPOPT's wall time [s] of any one solve of a point (SprintSettings.max_wall_time_s; None: no
     # cap).  A safety net, not a budget: it bounds solves whose iterations turn slow (the free-STIM
     # route's on/off solve at 240 rpm in a sweep from scratch of 2026-12-17: over 1 s an iteration,
@@ -352,6 +361,28 @@ def _on_off_from_seed(args, settings, seed, study):
     return prob, sol, steps + more
 
 
+def _waypoint(args, seed, on_off, steps, study):
+    """{"args", "result"} of the off-grid point a failed walk from ``seed`` reached (continue_on_off's
+    ``reached``) if the walk changed branch on the way there (:func:`branch_jump`), else None.  The
+    result is a solved point like any other (it seeds walks; its ``branch_of`` is the failed point's
+    key, so the branch it starts is followed back from where the walk was headed)."""
+    reached = getattr(on_off, "reached", None)
+    if (not study.waypoints or reached is None or not reached.success or is_smooth(reached)
+            or seed.get("model") != args["model"] or seed.get("follows_branch")):
+        return None
+    c = float(reached.cadence_rpm)
+    jump = branch_jump(seed, c, reached.mean_power_legs, study.branch_jump_per_rpm, steps=steps)
+    if jump is None:
+        return None
+    key = point_key(args["model"], args["cadence_rpm"])
+    wp_args = dict(args, cadence_rpm=c)
+    result = {"key": f"{key}@{c:g}rpm", "model": args["model"], "cadence_rpm": c, "success": True,
+              "status": reached.status, "route": "continued", "seeded_by": seed.get("key"), "waypoint_of": key,
+              "branch_jump": jump, "branch_of": key, "on_off_power_W": reached.mean_power_legs,
+              "on_off_seed": StoredOnOff.of(reached).to_dict()}
+    return {"args": wp_args, "result": result}
+
+
 def _on_off_by_free_stim(settings, seed, study):
     """After a failed on/off walk: free STIM walked in cadence from the seed's on/off (no switch
     order to keep), then on/off from that free optimum, its switch order taken from it (SPEC 4.2),
@@ -461,9 +492,15 @@ def solve_point(args, seed=None, study: "SprintStudySettings | None" = None, che
         prob, on_off, steps = found
         route = (REROUTED if reroute else ACTIVE_STATE_ROUTE if steps and steps[-1].get("from_active_state") == "on/off"
                  else "continued")
+        waypoint = None if on_off.success or reroute else _waypoint(args, seed, on_off, steps, study)
+        if waypoint is not None:
+            out["waypoint"] = waypoint
+            _log(f"    {args['model']} {args['cadence_rpm']:g} rpm: the walk changed branch at "
+                 f"{waypoint['args']['cadence_rpm']:g} rpm ({waypoint['result']['on_off_power_W']:.0f} W), then failed: "
+                 f"a waypoint for the neighbours, no free-STIM route")
         # (not for a point solved again from another branch: that branch ends where its walk fails)
         if (not on_off.success and study.free_stim_route and seed["model"] == args["model"] == "standard"
-                and not seed.get("follows_branch") and not reroute):
+                and not seed.get("follows_branch") and not reroute and waypoint is None):
             prob, on_off, more = _on_off_by_free_stim(settings, seed, study)
             steps, route = steps + more, FREE_ROUTE
         out["continuation"] = (seed.get("continuation", []) if itself else []) + steps
@@ -777,7 +814,9 @@ def follow_new_branch(key, point, results, grid):
     from a point that replaced one by following a branch, the next one away from where the branch
     started; and a point solved beside a branch it is not on, from its neighbour on that branch
     (solved in parallel, it could not be seeded by it).  Failed neighbours are tried too, and a
-    failed point asks to be solved from each solved neighbour."""
+    failed point asks to be solved from each solved neighbour.  A failed point with a ``waypoint``
+    (its walk changed branch, then failed: :func:`_waypoint`) asks for the grid neighbours of the
+    waypoint on either side, past the point itself, from the waypoint."""
     model = point.get("model")
     grid = [float(c) for c in grid]
     hits = [i for i, c in enumerate(grid) if abs(c - float(point.get("cadence_rpm", np.nan))) < 1e-9]
@@ -813,6 +852,15 @@ def follow_new_branch(key, point, results, grid):
             # in a sweep from scratch the walk 220 -> 240 rpm without activation dynamics failed
             # 0.625 rpm short while 230, solved beside it, had reached another branch
             out.append((key, dict(nb, branch_of=s2 or k2, follows_branch=True)))
+    waypoint = (point.get("waypoint") or {}).get("result") if not point.get("success") else None
+    if waypoint:  # its grid neighbours on either side (past the failed point itself), solved or failed
+        c = waypoint["cadence_rpm"]
+        below = [j for j in range(len(grid)) if grid[j] < c - 1e-9 and j != i]
+        above = [j for j in range(len(grid)) if grid[j] > c + 1e-9 and j != i]
+        for j in ([max(below)] if below else []) + ([min(above)] if above else []):
+            k2, nb = at(j)
+            if nb is not None:
+                out.append((k2, dict(waypoint, follows_branch=True)))
     return out
 
 

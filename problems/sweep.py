@@ -81,7 +81,10 @@ def run_sweep(points, solve_point, folder, executor=None, workers=2, distance=No
     logged, and none starts once the anchor is solved (or when there is no anchor: a resumed
     sweep).
     ``after``: {key: keys} a point starts only once each of those points is solved or has failed
-    (e.g. the point whose result is its designated seed)."""
+    (e.g. the point whose result is its designated seed).
+    A failed point's result may carry a ``waypoint``: {"args", "result"} of a solution its solve
+    reached on the way (e.g. a walk that got part of the way to it); from then on that seeds the
+    points still to solve as a solved neighbour outside the sweep does (its key is the result's)."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     if not points:
@@ -90,9 +93,19 @@ def run_sweep(points, solve_point, folder, executor=None, workers=2, distance=No
     if len(set(keys)) != len(keys):
         raise ValueError("sweep point keys must be unique.")
     args_of = dict(points)
+    outside = {k: v for k, v in (neighbours or {}).items() if k not in args_of and v[1].get("success")}
+    args_of_seed = {**{k: a for k, (a, _) in outside.items()}, **args_of}
+
+    def keep_waypoint(r):
+        w = r.get("waypoint") if r and not r.get("success") else None
+        if w and w.get("result", {}).get("success") and w["result"].get("key") not in args_of:
+            outside[w["result"]["key"]] = (w["args"], w["result"])
+            args_of_seed[w["result"]["key"]] = w["args"]
+
     results, stale = {}, {}
     for k in keys:
         r = load_point(folder, k)
+        keep_waypoint(r)
         if r is not None and not r.get("success") and r.get("stale_point") and retry_failed:
             stale[k] = r["stale_point"]  # its re-solve failed before: again from the old point
         elif r is not None and r.get("success") and current is not None and not current(args_of[k], r):
@@ -129,8 +142,6 @@ def run_sweep(points, solve_point, folder, executor=None, workers=2, distance=No
                 tried.add(once)
                 revisits.append((j, seed))
 
-    outside = {k: v for k, v in (neighbours or {}).items() if k not in args_of and v[1].get("success")}
-    args_of_seed = {**{k: a for k, (a, _) in outside.items()}, **args_of}
 
     def solved():
         return [j for j in results if results[j].get("success")] + list(outside)
@@ -242,6 +253,7 @@ def run_sweep(points, solve_point, folder, executor=None, workers=2, distance=No
                     version[k] += 1
                     finishing = [j for j in finishing if j != k]
                     done.discard(k)
+                keep_waypoint(r)
                 if k in stale and not r.get("success"):  # kept: a re-run seeds from it again
                     r["stale_point"] = stale[k]
                 write_point(folder, k, r)

@@ -952,3 +952,104 @@ def test_the_stored_point_tools_can_run_over_some_points_and_replace_only_their_
     assert len(written) == 4 and len(pd.read_csv(tmp_path / "t.csv")) == 4
     save_table(new, tmp_path / "t.csv")  # a run over every point: the table as it is
     assert len(pd.read_csv(tmp_path / "t.csv")) == 1
+
+
+def test_a_failed_points_waypoint_seeds_the_points_beyond_it(tmp_path):
+    """A failed point whose result carries a ``waypoint`` (an off-grid solution its walk reached)
+    leaves it as a seed: on 0, 10, 20, 30 from 0, 20 fails having reached 14; 30 (waiting for 20,
+    nearer than 10) is then seeded by the waypoint, not by 10.  A re-run keeps a stored failure's
+    waypoint as a seed too."""
+    pts = [(f"p{x}", {"x": float(x)}) for x in (0, 10, 20, 30)]
+    seeds = {}
+
+    def solve(args, seed):
+        key = f"p{args['x']:g}"
+        seeds[key] = None if seed is None else seed["key"]
+        if key == "p20":
+            return {"success": False, "status": "Maximum_Iterations_Exceeded",
+                    "waypoint": {"args": {"x": 14.0}, "result": {"key": "p20@14", "success": True, "status": "ok"}}}
+        return {"success": True, "status": "ok"}
+
+    with ThreadPoolExecutor(1) as ex:
+        res = run_sweep(pts, solve, tmp_path, executor=ex, workers=1, distance=lambda a, b: abs(a["x"] - b["x"]),
+                        log=lambda *a: None)
+    assert seeds == {"p0": None, "p10": "p0", "p20": "p10", "p30": "p20@14"}
+    assert not res["p20"]["success"] and res["p30"]["success"]
+    seeds.clear()
+    (tmp_path / "p30.json").unlink()
+    with ThreadPoolExecutor(1) as ex:
+        run_sweep(pts, solve, tmp_path, executor=ex, workers=1, distance=lambda a, b: abs(a["x"] - b["x"]),
+                  log=lambda *a: None, retry_failed=False)
+    assert seeds == {"p30": "p20@14"}
+
+
+def test_a_walk_that_changed_branch_and_failed_leaves_a_waypoint_and_takes_no_free_stim_route(monkeypatch):
+    """solve_point: the standard walk 220 -> 230 rpm fails after converging onto a branch with 25 %
+    more power at 226.25 rpm (stand-ins): the failed point keeps that step's optimum as a waypoint,
+    a solved off-grid point whose branch starts at the failed point, and the free-STIM route is not
+    tried.  Without the branch change (or with waypoints off) the route is tried as before."""
+    from types import SimpleNamespace
+
+    from problems import sprint_study
+
+    class Reached:
+        success, status, cadence_rpm, kind = True, "Solve_Succeeded", 226.25, "on_off"
+
+    def walk(changed):  # (without the branch change the step gains 0.7 %: along its branch)
+        power = 1050.0 if changed else 840.0
+        steps = [{"from_rpm": 220.0, "cadence_rpm": 226.25, "success": True, "mean_power_W": power,
+                  "branch_change": changed}, {"from_rpm": 226.25, "cadence_rpm": 230.0, "success": False}]
+        reached = Reached()
+        reached.mean_power_legs = power
+        failed = SimpleNamespace(success=False, status="Maximum_Iterations_Exceeded", reached=reached)
+        return None, failed, steps
+
+    routes = []
+
+    def route(settings, seed, study):
+        routes.append(seed["key"])
+        return None, SimpleNamespace(success=False, status="Maximum_Iterations_Exceeded"), []
+
+    monkeypatch.setattr(sprint_study.StoredOnOff, "of", staticmethod(lambda sol: SimpleNamespace(to_dict=lambda: {})))
+    monkeypatch.setattr(sprint_study, "_on_off_by_free_stim", route)
+    seed = {"key": "standard_220rpm", "model": "standard", "cadence_rpm": 220.0, "success": True,
+            "on_off_power_W": 834.0, "on_off_seed": {}}
+    for changed, waypoints in ((True, True), (False, True), (True, False)):
+        monkeypatch.setattr(sprint_study, "_on_off_from_seed", lambda *a, changed=changed: walk(changed))
+        study = sprint_study.SprintStudySettings(waypoints=waypoints)
+        routes.clear()
+        out = sprint_study.solve_point(sprint_study.point_args(study, "standard", 230.0), seed, study)
+        assert not out["success"]
+        if changed and waypoints:
+            w = out["waypoint"]
+            assert w["args"]["cadence_rpm"] == 226.25 and w["result"]["success"] and routes == []
+            assert w["result"]["key"] == "standard_230rpm@226.25rpm" and w["result"]["branch_of"] == "standard_230rpm"
+            assert w["result"]["on_off_power_W"] == 1050.0 and w["result"]["branch_jump"]["from"] == "standard_220rpm"
+        else:
+            assert "waypoint" not in out and routes == ["standard_220rpm"]
+
+
+def test_a_failed_points_waypoint_is_followed_back_on_both_sides():
+    """follow_new_branch: 230 failed with a waypoint at 226.25 rpm; from the waypoint, 220 (solved
+    on the old branch) and 240 (past 230) are solved again, 230 itself not (its walk failed from
+    there); 220 once replaced goes on down, away from 230."""
+    from problems.sprint_study import accept_branch, follow_new_branch
+
+    def pt(c, power=900.0, success=True, **kw):
+        return {"key": f"standard_{c}rpm", "model": "standard", "cadence_rpm": float(c), "route": "continued",
+                "success": success, "on_off_power_W": power, **kw}
+
+    grid = (200.0, 210.0, 220.0, 230.0, 240.0)
+    wp = {"key": "standard_230rpm@226.25rpm", "model": "standard", "cadence_rpm": 226.25, "success": True,
+          "on_off_power_W": 1085.0, "branch_of": "standard_230rpm", "on_off_seed": {}}
+    failed = pt(230, success=False, waypoint={"args": {}, "result": wp})
+    results = {p["key"]: p for p in (pt(200), pt(210, 880.0), pt(220, 834.0), failed, pt(240, 700.0))}
+    asked = follow_new_branch("standard_230rpm", failed, results, grid)
+    from_wp = [k for k, s in asked if s["key"] == wp["key"]]
+    assert from_wp == ["standard_220rpm", "standard_240rpm"]
+    assert all(s["follows_branch"] and s["branch_of"] == "standard_230rpm" for k, s in asked if k in from_wp)
+    seed = dict(wp, follows_branch=True)
+    new = accept_branch(dict(results["standard_220rpm"], on_off_power_W=1097.0, seeded_by=wp["key"]),
+                        results["standard_220rpm"], seed)
+    results["standard_220rpm"] = new
+    assert "standard_210rpm" in [k for k, _ in follow_new_branch("standard_220rpm", new, results, grid)]
