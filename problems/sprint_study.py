@@ -134,6 +134,13 @@ class SprintStudySettings:
     # (SprintSolution.periodic_orbit, ~20 s).  Standard 60 rpm: one cycle +0.02 %, ending 0.012
     # away; its orbit +0.72 %.  Of the 38 stored points 9 end further than 1e-2 (2026-12-20)
     resimulation_state_tolerance: float = 1e-2
+    # a point whose exact-model power (one cycle, or its periodic orbit) misses its NLP power by more
+    # than ``resimulation_tolerance`` is solved again on a mesh this many times finer (each phase's
+    # intervals; IsokineticSprint.refine_on_off), in its second stage; the refined optimum replaces
+    # it if its own exact power is within the tolerance (``mesh_refined`` in the point records both).
+    # Standard 60 rpm: +0.72 % on its periodic orbit on 60 intervals, -0.21 % on 120 (the NLP power
+    # moved by -0.01 %).  None: off
+    refine_untrusted_mesh_factor: int | None = 2
     # where the on/off walk of a standard point fails: walk free STIM from the seed to the point's
     # cadence and solve on/off from it (_on_off_by_free_stim)
     free_stim_route: bool = True
@@ -229,6 +236,9 @@ class SprintStudySettings:
             raise ValueError(f"branch_change_max_iter must be a whole number >= 1 or None, got {self.branch_change_max_iter}.")
         if self.branch_jump_per_rpm is not None and not self.branch_jump_per_rpm > 0:
             raise ValueError(f"branch_jump_per_rpm must be > 0 or None, got {self.branch_jump_per_rpm}.")
+        f = self.refine_untrusted_mesh_factor
+        if f is not None and not (isinstance(f, int) and f >= 2):
+            raise ValueError(f"refine_untrusted_mesh_factor must be a whole number >= 2 or None, got {f}.")
         if self.solve_wall_time_s is not None and not self.solve_wall_time_s > 0:
             raise ValueError(f"solve_wall_time_s must be > 0 [s] or None, got {self.solve_wall_time_s}.")
         for name in ("cadence_step_rpm", "smooth_cadence_step_rpm", "resimulation_tolerance",
@@ -432,7 +442,9 @@ def _rebalanced(on_off, settings, study, tolerance=None):
     before = on_off.mesh_report()
     prob = IsokineticSprint(replace(settings, max_iter=study.rebalance_max_iter), on_off.problem.model)
     tol = study.rebalance_tolerance_intervals if tolerance is None else tolerance
-    new = prob.rebalance_on_off(on_off, tolerance=tol)
+    # onto the study's number of intervals: a point continued from one whose mesh was refined
+    # (``mesh_refined``) would otherwise inherit its finer mesh
+    new = prob.rebalance_on_off(on_off, intervals=settings.intervals, tolerance=tol)
     record = {"before": dict(before, on_off_power_W=on_off.mean_power_legs), "time_s": None, "guess": REBALANCE_GUESS,
               "tolerance_intervals": tol}
     if new is on_off:
@@ -650,11 +662,70 @@ def _periodic_orbit_checked(out, on_off, settings, study):
     return out
 
 
+def _exact_error(point):
+    """Relative difference of a point's exact-model power (:func:`exact_cycle_power`) from its NLP
+    power, or None where there is none (the re-simulation stopped, or its orbit was not found)."""
+    p, how = exact_cycle_power(point)
+    return None if p is None or how == ORBIT_NOT_FOUND else p / point["on_off_power_W"] - 1.0
+
+
+def _refined_where_untrusted(out, prob, on_off, settings, study):
+    """The on/off optimum to keep: ``on_off``, or its optimum on a mesh
+    ``study.refine_untrusted_mesh_factor`` times finer where ``on_off``'s exact power misses by more
+    than ``study.resimulation_tolerance`` and the refined one's does not (``out`` then describes the
+    refined optimum; ``mesh_refined`` records the coarse one and why).  A refinement that fails or
+    misses too is recorded and the coarse optimum kept."""
+    error = _exact_error(out)
+    factor = study.refine_untrusted_mesh_factor
+    if factor is None or is_smooth(on_off) or error is None or abs(error) <= study.resimulation_tolerance:
+        return on_off
+    t0 = time.perf_counter()
+    fine = IsokineticSprint(replace(settings, max_iter=study.rebalance_max_iter), prob.model).refine_on_off(
+        on_off, factor)
+    coarse = {k: out.get(k) for k in ("on_off_power_W", "resimulated_on_off_power_W", "resimulated_cycle_gap",
+                                      "periodic_orbit", "mesh")}
+    record = {"factor": factor, "status": fine.status, "coarse": dict(coarse, exact_power_error=error),
+              "reason": f"exact-model power {error:+.2%} off its NLP power on the study's mesh"}
+    _log(f"    {out['model']} {out['cadence_rpm']:g} rpm: exact power {error:+.2%} off; on {factor} x the intervals: "
+         f"{fine.status}")
+    if not fine.success:
+        out["mesh_refined"] = dict(record, kept="the study's mesh (the refinement failed)",
+                                   time_s=time.perf_counter() - t0)
+        return on_off
+    trial = {"model": out["model"], "cadence_rpm": out["cadence_rpm"], "on_off_power_W": fine.mean_power_legs}
+    _resimulated(trial, fine, settings)
+    _periodic_orbit_checked(trial, fine, settings, study)
+    fine_error = _exact_error(trial)
+    record.update(on_off_power_W=fine.mean_power_legs, exact_power_error=fine_error, time_s=time.perf_counter() - t0)
+    if fine_error is None or abs(fine_error) > study.resimulation_tolerance:
+        record["kept"] = "the study's mesh (the refined optimum misses too)"
+        out["mesh_refined"] = dict(record, refined={k: trial.get(k) for k in (
+            "resimulated_on_off_power_W", "resimulated_cycle_gap", "periodic_orbit")})
+        return on_off
+    for k in ("resimulated_on_off_power_W", "resimulated_cycle_gap", "periodic_orbit", "resimulation_failed"):
+        out.pop(k, None)
+        if k in trial:
+            out[k] = trial[k]
+    fine.order_history = getattr(on_off, "order_history", None)
+    out.update({"on_off_power_W": fine.mean_power_legs, "on_off_seed": StoredOnOff.of(fine).to_dict(),
+                "on_off_solve_s": fine.solve_time, "status": fine.status, "mesh": fine.mesh_report(),
+                "mesh_refined": dict(record, kept="the refined mesh")})
+    return fine
+
+
 def _bound_and_checks(out, prob, on_off, settings, study, time_so_far):
     """``out`` (a solved point) with its free-STIM bound, re-simulation, energy balance,
     trajectories and switch prices; ``time_so_far`` [s]: of the point until now."""
     t_start = time.perf_counter()
     timing = out["timing_s"]
+    t_part = time.perf_counter()
+    # the exact model's power first: where it misses, the refined mesh's optimum may take the
+    # point's place, and the bound is then solved on its mesh
+    if "resimulated_on_off_power_W" not in out:
+        _resimulated(out, on_off, settings)
+    _periodic_orbit_checked(out, on_off, settings, study)
+    on_off = _refined_where_untrusted(out, prob, on_off, settings, study)
+    timing["exact_model"] = time.perf_counter() - t_part
     t_part = time.perf_counter()
     # the bound with its own budget (continuation steps have fewer); if it fails the on/off optimum
     # stands, without a bound
@@ -669,9 +740,6 @@ def _bound_and_checks(out, prob, on_off, settings, study, time_so_far):
     t_part = time.perf_counter()
     tr = on_off.trajectory(361)
     s = (tr.time_s.to_numpy() - tr.time_s.iloc[0]) / prob.period
-    if "resimulated_on_off_power_W" not in out:
-        _resimulated(out, on_off, settings)
-    _periodic_orbit_checked(out, on_off, settings, study)
     balance = on_off.energy_balance()
     out.update({
         "energy_balance": balance,
@@ -686,7 +754,7 @@ def _bound_and_checks(out, prob, on_off, settings, study, time_so_far):
         # collocation nodes on the force-velocity curve's linear tails (None: part of the model)
         "force_velocity_tail_nodes": on_off.force_velocity_tail_nodes(),
     })
-    timing["checks"] = time.perf_counter() - t_part
+    timing["checks"] = time.perf_counter() - t_part + timing.pop("exact_model")
     timing["rebalance"] = sum((out.get(k) or {}).get("time_s") or 0.0
                               for k in ("mesh_rebalance", "mesh_rebalance_first_stage"))
     out["time_s"] = time_so_far + time.perf_counter() - t_start
@@ -1182,6 +1250,8 @@ def write_outputs(results, settings, out: Path, wall_time):
                      "formulation": ((r.get("on_off_seed") or {}).get("formulation", "phases") if r.get("success")
                                      else None),
                      "on_off_power_W": r.get("on_off_power_W"),
+                     # the study's, or more where the exact model asked for it (mesh_refined)
+                     "intervals": (r.get("mesh") or {}).get("intervals"),
                      "free_power_W": r.get("free_power_W"), "resimulated_on_off_power_W": r.get("resimulated_on_off_power_W"),
                      **dict(zip(("exact_power_W", "resimulation_method"), exact_cycle_power(r))),
                      "vasti_on_deg": (r.get("on_off_deg") or {}).get("VAS", [None, None])[0],

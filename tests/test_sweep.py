@@ -1053,3 +1053,68 @@ def test_a_failed_points_waypoint_is_followed_back_on_both_sides():
                         results["standard_220rpm"], seed)
     results["standard_220rpm"] = new
     assert "standard_210rpm" in [k for k, _ in follow_new_branch("standard_220rpm", new, results, grid)]
+
+
+def test_a_point_whose_exact_power_misses_is_refined_and_replaced_only_if_the_refined_one_passes(monkeypatch):
+    """_refined_where_untrusted (a point's second stage): one cycle off by +0.8 % -> the optimum on
+    twice the intervals (stand-ins); it replaces the point, with the coarse one on record, if its
+    own exact power is within 0.5 %; if it misses too, or its solve fails, or the point passed,
+    or refinement is off, the point stays as it is."""
+    from types import SimpleNamespace
+
+    from problems import sprint_study
+
+    class Sol:
+        kind, solve_time, status = "on_off", 1.0, "Solve_Succeeded"
+
+        def __init__(self, power_legs, exact_legs, intervals, success=True):
+            self.mean_power_legs, self.exact, self.n, self.success = power_legs, exact_legs, intervals, success
+            if not success:
+                self.status = "Maximum_Iterations_Exceeded"
+
+        def resimulate_cycle(self):  # (one leg, gap)
+            return self.exact / 2.0, 1e-3
+
+        def periodic_orbit(self):  # (where one cycle misses: here not found)
+            raise sprint_study.ForwardSimulationError(0.1, "stand-in")
+
+        def mesh_report(self):
+            return {"intervals": self.n}
+
+    refined = {}
+
+    class Prob:
+        def __init__(self, settings, model=None):
+            pass
+
+        def refine_on_off(self, on_off, factor):
+            return refined["fine"]
+
+    monkeypatch.setattr(sprint_study, "IsokineticSprint", Prob)
+    monkeypatch.setattr(sprint_study.StoredOnOff, "of", staticmethod(lambda sol: SimpleNamespace(to_dict=lambda: {"n": sol.n})))
+    settings = SprintSettings(cadence_rpm=60.0)
+
+    def run(fine, coarse_exact=950.0, **study_kw):
+        refined["fine"] = fine
+        coarse = Sol(943.0, coarse_exact, 60)
+        out = {"model": "standard", "cadence_rpm": 60.0, "on_off_power_W": 943.0, "mesh": {"intervals": 60}}
+        study = sprint_study.SprintStudySettings(**study_kw)
+        sprint_study._resimulated(out, coarse, settings)
+        kept = sprint_study._refined_where_untrusted(out, SimpleNamespace(model=None), coarse, settings, study)
+        return kept, out
+
+    kept, out = run(Sol(942.9, 941.0, 120))
+    assert kept.n == 120 and out["on_off_power_W"] == 942.9 and out["mesh"] == {"intervals": 120}
+    assert out["resimulated_on_off_power_W"] == pytest.approx(941.0) and out["on_off_seed"] == {"n": 120}
+    rec = out["mesh_refined"]
+    assert rec["kept"] == "the refined mesh" and rec["coarse"]["on_off_power_W"] == 943.0
+    assert rec["coarse"]["exact_power_error"] == pytest.approx(950.0 / 943.0 - 1)
+    for fine in (Sol(942.9, 950.0, 120), Sol(0.0, 0.0, 120, success=False)):
+        kept, out = run(fine)
+        assert kept.n == 60 and out["on_off_power_W"] == 943.0 and "the study's mesh" in out["mesh_refined"]["kept"]
+        assert out["resimulated_on_off_power_W"] == pytest.approx(950.0)
+    for kept, out in (run(Sol(942.9, 941.0, 120), coarse_exact=944.0),
+                      run(Sol(942.9, 941.0, 120), refine_untrusted_mesh_factor=None)):
+        assert kept.n == 60 and "mesh_refined" not in out
+    with pytest.raises(ValueError, match="refine_untrusted_mesh_factor"):
+        sprint_study.SprintStudySettings(refine_untrusted_mesh_factor=1)
