@@ -31,7 +31,7 @@ def doubled(path, max_iter):
     stages = getattr(fine, "stages", [])
     row.update({"on_off_power_W": sol.mean_power_legs, "intervals": sol.mesh_report()["intervals"],
                 "largest_interval_deg": sol.mesh_report()["largest_interval_deg"],
-                "doubled_status": fine.status,
+                "doubled_status": fine.status, "max_iter_per_stage": max_iter,
                 "held_stage_iterations": stages[0]["iterations"] if stages else None,
                 "freed_stage_iterations": fine.solution.iterations if stages else None,
                 "doubled_time_s": time.perf_counter() - t0})
