@@ -12,11 +12,10 @@ Run: .venv/bin/python tools/mesh_doubling.py [--folder results/van_soest] [--wor
 """
 from __future__ import annotations
 
-import argparse
 import time
 from pathlib import Path
 
-from stored_point_runs import add_points_option, point_keys, reported, resolved, run_over_points, save_table
+from stored_point_runs import point_keys, point_run_parser, reported, resolved, run_over_points, save_table
 
 
 def doubled(path, max_iter):
@@ -56,10 +55,7 @@ def main(folder="results/van_soest", workers=2, max_iter=400, keys=None):
 
 
 if __name__ == "__main__":
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--folder", default="results/van_soest")
-    ap.add_argument("--workers", type=int, default=2)
+    ap = point_run_parser(__doc__)
     ap.add_argument("--max-iter", type=int, default=400)
-    add_points_option(ap)
     a = ap.parse_args()
     reported(ap, main, a.folder, a.workers, a.max_iter, point_keys(a.points))

@@ -14,12 +14,11 @@ Run: .venv/bin/python tools/orbit_stability.py [--folder results/van_soest] [--w
 """
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
 import numpy as np
 
-from stored_point_runs import add_points_option, point_keys, reported, resolved, run_over_points, save_table
+from stored_point_runs import point_keys, point_run_parser, reported, resolved, run_over_points, save_table
 
 
 def analyse(path):
@@ -94,9 +93,6 @@ def main(folder="results/van_soest", workers=2, keys=None):
 
 
 if __name__ == "__main__":
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--folder", default="results/van_soest")
-    ap.add_argument("--workers", type=int, default=2)
-    add_points_option(ap)
+    ap = point_run_parser(__doc__)
     a = ap.parse_args()
     reported(ap, main, a.folder, a.workers, point_keys(a.points))

@@ -11,11 +11,10 @@ Run: .venv/bin/python tools/periodic_orbit_check.py [--workers 2] [--points no_a
 """
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 
-from stored_point_runs import add_points_option, differs_from_stored, point_keys, reported, resolved, run_over_points
+from stored_point_runs import differs_from_stored, point_keys, point_run_parser, reported, resolved, run_over_points
 
 
 def check(path):
@@ -56,10 +55,7 @@ def describe(row):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--folder", default="results/van_soest")
-    ap.add_argument("--workers", type=int, default=2)
-    add_points_option(ap)
+    ap = point_run_parser(__doc__)
     a = ap.parse_args(argv)
     table = reported(ap, run_over_points, a.folder, check, describe, a.workers, keys=point_keys(a.points))
     print(table.drop(columns=[c for c in ("status",) if c in table and table[c].isna().all()]).to_string(index=False))

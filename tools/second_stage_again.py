@@ -11,11 +11,10 @@ Run: .venv/bin/python tools/second_stage_again.py --points standard_60rpm [--fol
 """
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 
-from stored_point_runs import add_points_option, point_keys, reported, run_over_points
+from stored_point_runs import point_keys, point_run_parser, reported, run_over_points
 
 # what the second stage writes from the exact model: dropped first, so that it is found again
 _CHECKS = ("resimulated_on_off_power_W", "resimulated_cycle_gap", "periodic_orbit", "resimulation_failed",
@@ -52,10 +51,7 @@ def describe(row):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--folder", default="results/van_soest")
-    ap.add_argument("--workers", type=int, default=2)
-    add_points_option(ap)
+    ap = point_run_parser(__doc__)
     a = ap.parse_args(argv)
     table = reported(ap, run_over_points, a.folder, again, describe, a.workers, keys=point_keys(a.points))
     print(table.to_string(index=False))

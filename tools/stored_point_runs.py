@@ -82,6 +82,18 @@ def save_table(table, path, keys=None):
     return table
 
 
+def point_run_parser(doc):
+    """The tools' command line: ``--folder`` (default results/van_soest), ``--workers`` (2) and
+    ``--points`` (:func:`add_points_option`); ``doc``'s first line describes it."""
+    import argparse
+
+    parser = argparse.ArgumentParser(description=doc.splitlines()[0])
+    parser.add_argument("--folder", default="results/van_soest")
+    parser.add_argument("--workers", type=int, default=2)
+    add_points_option(parser)
+    return parser
+
+
 def add_points_option(parser):
     """The tools' ``--points``: read back with :func:`point_keys`."""
     parser.add_argument("--points", default=None, help="only these stored points (comma-separated keys, e.g. "
