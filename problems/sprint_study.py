@@ -662,6 +662,10 @@ def _periodic_orbit_checked(out, on_off, settings, study):
     return out
 
 
+# what a point's exact-model checks write (_resimulated, _periodic_orbit_checked)
+EXACT_MODEL_KEYS = ("resimulated_on_off_power_W", "resimulated_cycle_gap", "periodic_orbit", "resimulation_failed")
+
+
 def _exact_error(point):
     """Relative difference of a point's exact-model power (:func:`exact_cycle_power`) from its NLP
     power, or None where there is none (the re-simulation stopped, or its orbit was not found)."""
@@ -682,8 +686,7 @@ def _refined_where_untrusted(out, prob, on_off, settings, study):
     t0 = time.perf_counter()
     fine = IsokineticSprint(replace(settings, max_iter=study.rebalance_max_iter), prob.model).refine_on_off(
         on_off, factor)
-    coarse = {k: out.get(k) for k in ("on_off_power_W", "resimulated_on_off_power_W", "resimulated_cycle_gap",
-                                      "periodic_orbit", "mesh")}
+    coarse = {k: out.get(k) for k in ("on_off_power_W", "mesh") + EXACT_MODEL_KEYS if k in out}
     record = {"factor": factor, "status": fine.status, "coarse": dict(coarse, exact_power_error=error),
               "reason": f"exact-model power {error:+.2%} off its NLP power on the study's mesh"}
     _log(f"    {out['model']} {out['cadence_rpm']:g} rpm: exact power {error:+.2%} off; on {factor} x the intervals: "
@@ -699,10 +702,9 @@ def _refined_where_untrusted(out, prob, on_off, settings, study):
     record.update(on_off_power_W=fine.mean_power_legs, exact_power_error=fine_error, time_s=time.perf_counter() - t0)
     if fine_error is None or abs(fine_error) > study.resimulation_tolerance:
         record["kept"] = "the study's mesh (the refined optimum misses too)"
-        out["mesh_refined"] = dict(record, refined={k: trial.get(k) for k in (
-            "resimulated_on_off_power_W", "resimulated_cycle_gap", "periodic_orbit")})
+        out["mesh_refined"] = dict(record, refined={k: trial[k] for k in EXACT_MODEL_KEYS if k in trial})
         return on_off
-    for k in ("resimulated_on_off_power_W", "resimulated_cycle_gap", "periodic_orbit", "resimulation_failed"):
+    for k in EXACT_MODEL_KEYS:
         out.pop(k, None)
         if k in trial:
             out[k] = trial[k]
@@ -725,7 +727,7 @@ def _bound_and_checks(out, prob, on_off, settings, study, time_so_far):
         _resimulated(out, on_off, settings)
     _periodic_orbit_checked(out, on_off, settings, study)
     on_off = _refined_where_untrusted(out, prob, on_off, settings, study)
-    timing["exact_model"] = time.perf_counter() - t_part
+    exact_model_s = time.perf_counter() - t_part
     t_part = time.perf_counter()
     # the bound with its own budget (continuation steps have fewer); if it fails the on/off optimum
     # stands, without a bound
@@ -754,7 +756,7 @@ def _bound_and_checks(out, prob, on_off, settings, study, time_so_far):
         # collocation nodes on the force-velocity curve's linear tails (None: part of the model)
         "force_velocity_tail_nodes": on_off.force_velocity_tail_nodes(),
     })
-    timing["checks"] = time.perf_counter() - t_part + timing.pop("exact_model")
+    timing["checks"] = time.perf_counter() - t_part + exact_model_s
     timing["rebalance"] = sum((out.get(k) or {}).get("time_s") or 0.0
                               for k in ("mesh_rebalance", "mesh_rebalance_first_stage"))
     out["time_s"] = time_so_far + time.perf_counter() - t_start

@@ -142,7 +142,6 @@ def run_sweep(points, solve_point, folder, executor=None, workers=2, distance=No
                 tried.add(once)
                 revisits.append((j, seed))
 
-
     def solved():
         return [j for j in results if results[j].get("success")] + list(outside)
 

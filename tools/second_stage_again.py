@@ -16,13 +16,9 @@ from pathlib import Path
 
 from stored_point_runs import point_keys, point_run_parser, reported, run_over_points
 
-# what the second stage writes from the exact model: dropped first, so that it is found again
-_CHECKS = ("resimulated_on_off_power_W", "resimulated_cycle_gap", "periodic_orbit", "resimulation_failed",
-           "mesh_refined")
-
 
 def again(path):
-    from problems.sprint_study import SprintStudySettings, finish_point, point_args
+    from problems.sprint_study import EXACT_MODEL_KEYS, SprintStudySettings, finish_point, point_args
     from problems.sweep import write_point
 
     d = json.loads(Path(path).read_text())
@@ -30,7 +26,8 @@ def again(path):
     if not d.get("success") or d.get("on_off_seed") is None:
         return dict(row, status="left alone (failed, or no stored optimum)")
     study = SprintStudySettings()
-    point = {k: v for k, v in d.items() if k not in _CHECKS}
+    # what the exact model's checks wrote, dropped: found again as a sweep finds it
+    point = {k: v for k, v in d.items() if k not in EXACT_MODEL_KEYS + ("mesh_refined",)}
     r = finish_point(point_args(study, d["model"], d["cadence_rpm"]), point, study)
     if not r.get("success"):
         return dict(row, status=f"left alone: {r.get('status')}")
