@@ -141,6 +141,12 @@ class SprintStudySettings:
     # Standard 60 rpm: +0.72 % on its periodic orbit on 60 intervals, -0.21 % on 120 (the NLP power
     # moved by -0.01 %).  None: off
     refine_untrusted_mesh_factor: int | None = 2
+    # ... only where it misses by at most this fraction: in the sweep from scratch of f177862 the
+    # points without activation dynamics at 60 and 100-140 rpm missed by -1.2..-2.0 % and the
+    # refinement failed at every one (19-39 s each; the mesh doubling of that model's stored points
+    # fails at 100-120 rpm too), while the NLP power changes by at most 0.06 % on twice the mesh
+    # wherever that converged: so large a miss is not the mesh's
+    refine_untrusted_max_error: float = 0.01
     # where the on/off walk of a standard point fails: walk free STIM from the seed to the point's
     # cadence and solve on/off from it (_on_off_by_free_stim)
     free_stim_route: bool = True
@@ -242,7 +248,7 @@ class SprintStudySettings:
         if self.solve_wall_time_s is not None and not self.solve_wall_time_s > 0:
             raise ValueError(f"solve_wall_time_s must be > 0 [s] or None, got {self.solve_wall_time_s}.")
         for name in ("cadence_step_rpm", "smooth_cadence_step_rpm", "resimulation_tolerance",
-                     "resimulation_state_tolerance"):
+                     "resimulation_state_tolerance", "refine_untrusted_max_error"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}.")
 
@@ -676,12 +682,14 @@ def _exact_error(point):
 def _refined_where_untrusted(out, prob, on_off, settings, study):
     """The on/off optimum to keep: ``on_off``, or its optimum on a mesh
     ``study.refine_untrusted_mesh_factor`` times finer where ``on_off``'s exact power misses by more
-    than ``study.resimulation_tolerance`` and the refined one's does not (``out`` then describes the
+    than ``study.resimulation_tolerance`` (and at most ``study.refine_untrusted_max_error``) and the
+    refined one's does not (``out`` then describes the
     refined optimum; ``mesh_refined`` records the coarse one and why).  A refinement that fails or
     misses too is recorded and the coarse optimum kept."""
     error = _exact_error(out)
     factor = study.refine_untrusted_mesh_factor
-    if factor is None or is_smooth(on_off) or error is None or abs(error) <= study.resimulation_tolerance:
+    if (factor is None or is_smooth(on_off) or error is None or abs(error) <= study.resimulation_tolerance
+            or abs(error) > study.refine_untrusted_max_error):
         return on_off
     t0 = time.perf_counter()
     fine = IsokineticSprint(replace(settings, max_iter=study.rebalance_max_iter), prob.model).refine_on_off(

@@ -1059,7 +1059,8 @@ def test_a_point_whose_exact_power_misses_is_refined_and_replaced_only_if_the_re
     """_refined_where_untrusted (a point's second stage): one cycle off by +0.8 % -> the optimum on
     twice the intervals (stand-ins); it replaces the point, with the coarse one on record, if its
     own exact power is within 0.5 %; if it misses too, or its solve fails, or the point passed,
-    or refinement is off, the point stays as it is."""
+    or it misses by more than refine_untrusted_max_error (1 %), or refinement is off, the point
+    stays as it is."""
     from types import SimpleNamespace
 
     from problems import sprint_study
@@ -1114,6 +1115,7 @@ def test_a_point_whose_exact_power_misses_is_refined_and_replaced_only_if_the_re
         assert kept.n == 60 and out["on_off_power_W"] == 943.0 and "the study's mesh" in out["mesh_refined"]["kept"]
         assert out["resimulated_on_off_power_W"] == pytest.approx(950.0)
     for kept, out in (run(Sol(942.9, 941.0, 120), coarse_exact=944.0),
+                      run(Sol(942.9, 941.0, 120), coarse_exact=965.0),  # +2.3 %: not the mesh's
                       run(Sol(942.9, 941.0, 120), refine_untrusted_mesh_factor=None)):
         assert kept.n == 60 and "mesh_refined" not in out
     with pytest.raises(ValueError, match="refine_untrusted_mesh_factor"):
