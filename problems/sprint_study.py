@@ -613,10 +613,9 @@ def finish_point(args, point, study: "SprintStudySettings | None" = None):
         out["mesh_rebalance"], out["mesh_rebalance_first_stage"] = record, first
         if new is not on_off:
             on_off = new
-            out.update({"on_off_power_W": on_off.mean_power_legs, "on_off_seed": StoredOnOff.of(on_off).to_dict(),
-                        "on_off_solve_s": on_off.solve_time, "status": on_off.status, "mesh": on_off.mesh_report()})
-            out.pop("resimulated_on_off_power_W", None)  # (a revisit's, of the old mesh: again below)
-            out.pop("resimulation_failed", None)
+            _describe_optimum(out, on_off)
+            for k in EXACT_MODEL_KEYS:  # (a revisit's, of the old mesh: again below)
+                out.pop(k, None)
     return _bound_and_checks(out, prob, on_off, settings, study, (point.get("time_s") or 0.0) + time.perf_counter() - t0)
 
 
@@ -683,9 +682,9 @@ def _refined_where_untrusted(out, prob, on_off, settings, study):
     """The on/off optimum to keep: ``on_off``, or its optimum on a mesh
     ``study.refine_untrusted_mesh_factor`` times finer where ``on_off``'s exact power misses by more
     than ``study.resimulation_tolerance`` (and at most ``study.refine_untrusted_max_error``) and the
-    refined one's does not (``out`` then describes the
-    refined optimum; ``mesh_refined`` records the coarse one and why).  A refinement that fails or
-    misses too is recorded and the coarse optimum kept."""
+    refined one's does not (``out`` then describes the refined optimum; ``mesh_refined`` records the
+    coarse one and why).  A refinement that fails or misses too is recorded and the coarse optimum
+    kept."""
     error = _exact_error(out)
     factor = study.refine_untrusted_mesh_factor
     if (factor is None or is_smooth(on_off) or error is None or abs(error) <= study.resimulation_tolerance
@@ -717,10 +716,17 @@ def _refined_where_untrusted(out, prob, on_off, settings, study):
         if k in trial:
             out[k] = trial[k]
     fine.order_history = getattr(on_off, "order_history", None)
-    out.update({"on_off_power_W": fine.mean_power_legs, "on_off_seed": StoredOnOff.of(fine).to_dict(),
-                "on_off_solve_s": fine.solve_time, "status": fine.status, "mesh": fine.mesh_report(),
-                "mesh_refined": dict(record, kept="the refined mesh")})
+    _describe_optimum(out, fine)
+    out["mesh_refined"] = dict(record, kept="the refined mesh")
     return fine
+
+
+def _describe_optimum(out, on_off):
+    """``out`` describing ``on_off`` as the point's optimum (its power, stored seed, solve time,
+    status and mesh), where a second stage replaced the first stage's (a rebalance, a refinement)."""
+    out.update({"on_off_power_W": on_off.mean_power_legs, "on_off_seed": StoredOnOff.of(on_off).to_dict(),
+                "on_off_solve_s": on_off.solve_time, "status": on_off.status, "mesh": on_off.mesh_report()})
+    return out
 
 
 def _bound_and_checks(out, prob, on_off, settings, study, time_so_far):
