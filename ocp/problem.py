@@ -153,6 +153,17 @@ class Phase:
         self.boundary_placeholders: list = []  # (placeholder, symbol index, 'initial'|'final')
         self.signals: list[Signal] = []
 
+    def bound_duration(self, lower, upper):
+        """New bounds [s] of this phase's free duration, also after transcription: a transcription
+        reads them at every solve, so the same NLP is solved again within other bounds (a trust
+        region on the durations) without being built again.  The guess stays."""
+        if not isinstance(self.duration_spec, Free):
+            raise ValueError(f"phase '{self.name}': its duration is fixed; give it as Free(...) to bound it.")
+        if not 0 <= lower <= upper:
+            raise ValueError(f"phase '{self.name}': duration bounds must satisfy 0 <= lower <= upper, "
+                             f"got {lower}, {upper}.")
+        self.duration_spec = Free(float(lower), float(upper), self.duration_spec.guess)
+
     # ---------------------------------------------------------------- declarations
     def _add(self, kind, name, size, lower, upper, scale, guess, initial=None, final=None):
         if any(v.name == name for v in self.variables):

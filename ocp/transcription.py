@@ -240,8 +240,10 @@ class Transcription:
         n_s, n_c = len(sg), len(cg)
         if isinstance(ph.duration_spec, Free):
             d = ph.duration_spec
-            T, self.blocks[("T", ph.index)] = self._new_block(f"T_{ph.name}", 1, 1, lambda d=d: (d.lower, d.upper),
-                                                              max(abs(d.initial_guess), 1e-3))
+            # (the bounds as they are at each solve: Phase.bound_duration)
+            T, self.blocks[("T", ph.index)] = self._new_block(
+                f"T_{ph.name}", 1, 1, lambda ph=ph: (ph.duration_spec.lower, ph.duration_spec.upper),
+                max(abs(d.initial_guess), 1e-3))
         else:
             T = self.X(ph.duration_spec)
         X, U, Z = {}, {}, {}

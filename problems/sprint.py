@@ -141,6 +141,21 @@ class SprintSettings:
     # of ~1300 s; but its walks, no longer failing, followed the lower branches: -5..-14 % at 170-240
     # rpm (standard), -3..-10 % at 130-240 rpm without activation dynamics.  Not taken.)
     bound_second_order_corrections: int | None = 0
+    # ... and in both stages of a re-mesh (rebalance, mesh refinement and doubling, the cold chain's
+    # re-mesh onto ``intervals``).  The mesh doubling of the 38 committed points (2026-12-20) ran out
+    # of 1500 iterations at 7 (no-act 70-150 rpm: the freed stage cycled with a period of 8 iterations
+    # between second-order-corrected steps, 1e-2 infeasible, for 1400 of them; without the
+    # corrections no-act 120 rpm converged in 29) and failed the held stage at 2 (no-act 100, 190)
+    remesh_second_order_corrections: int | None = 0
+    # the freed stage of a re-mesh within a trust region: each freed phase duration bounded to
+    # +- this crank angle [deg] of where it starts (Phase.bound_duration, the same NLP), the region
+    # doubled and recentred while a duration ends on its edge (within 5 % of its width), at most
+    # ``remesh_box_rounds`` times, then unbounded.  A solution inside the region is a local optimum
+    # of the freed problem.  Unbounded, the freed stage of standard 200-230 rpm left its start (an
+    # optimum of the held stage, 1e-9 infeasible) for 1500 iterations of excursions to 60 %
+    # infeasibility; within +- 2 deg it converged in 27-172.  None: unbounded at once
+    remesh_duration_box_deg: float | None = 2.0
+    remesh_box_rounds: int = 4
 
     def __post_init__(self):
         if not (np.isfinite(self.cadence_rpm) and self.cadence_rpm > 0):
@@ -155,6 +170,14 @@ class SprintSettings:
                 isinstance(self.bound_second_order_corrections, int) and self.bound_second_order_corrections >= 0):
             raise ValueError("bound_second_order_corrections must be a whole number >= 0 or None (IPOPT's default), "
                              f"got {self.bound_second_order_corrections!r}.")
+        if self.remesh_second_order_corrections is not None and not (
+                isinstance(self.remesh_second_order_corrections, int) and self.remesh_second_order_corrections >= 0):
+            raise ValueError("remesh_second_order_corrections must be a whole number >= 0 or None (IPOPT's default), "
+                             f"got {self.remesh_second_order_corrections!r}.")
+        if self.remesh_duration_box_deg is not None and not self.remesh_duration_box_deg > 0:
+            raise ValueError(f"remesh_duration_box_deg must be > 0 [deg] or None, got {self.remesh_duration_box_deg}.")
+        if not (isinstance(self.remesh_box_rounds, int) and self.remesh_box_rounds >= 1):
+            raise ValueError(f"remesh_box_rounds must be a whole number >= 1, got {self.remesh_box_rounds!r}.")
         if self.cold_intervals is not None and self.cold_intervals < 16:
             raise ValueError(f"cold_intervals must be >= 16 (one per on/off phase) or None, got {self.cold_intervals}.")
 
@@ -211,9 +234,15 @@ class IsokineticSprint:
         # same free optimum, 25 iterations on 30 intervals where the default scaling ran out of 600)
         self.seeded_unscaled_solver = IpoptSolver(symbolic="MX", assembled=fast, compiled=comp,
                                                   **dict(seeded, options={**seeded["options"], **steps}))
-        # the held stage of a re-mesh too, the same solver: the test suite's mesh doubling of the cold
-        # 120 rpm optimum took 191 iterations in 97 s with the permuting scaling, 161 in 13 s without
-        self.remesh_solver = self.seeded_unscaled_solver
+        # the held stage of a re-mesh too: the test suite's mesh doubling of the cold 120 rpm optimum
+        # took 191 iterations in 97 s with the permuting scaling, 161 in 13 s without; its freed stage
+        # starts from the held one's multipliers
+        rsoc = ({} if s.remesh_second_order_corrections is None
+                else {"max_soc": s.remesh_second_order_corrections})
+        self.remesh_solver = IpoptSolver(symbolic="MX", assembled=fast, compiled=comp,
+                                         **dict(seeded, options={**seeded["options"], **steps, **rsoc}))
+        self.remesh_warm_solver = IpoptSolver(symbolic="MX", warm_start=True, assembled=fast, compiled=comp,
+                                              **dict(seeded, options={**seeded["options"], **warm, **steps, **rsoc}))
         # the free-STIM bounds too: from 11 stored points without activation dynamics 8 converged in
         # 600 iterations against 4, in 110 s against 151 s; two standard points: the same bounds
         soc = {} if s.bound_second_order_corrections is None else {"max_soc": s.bound_second_order_corrections}
@@ -1124,10 +1153,58 @@ class IsokineticSprint:
             # to the held switch times, all this stage is for; 3 of the stored rebalances without
             # activation dynamics) seeds stage 2 as an optimum would; not an optimum itself
             stage1.solution.unseal()
-        out = self._solve("on_off", freed, guess=_SamePhases(stage1.solution, range(len(durations))),
-                          solver=self.warm_solver, multipliers=stage1.solution.multipliers)
-        out.stages = [dict(stage1.summary(), phase_durations="held")]
+        stages = [dict(stage1.summary(), phase_durations="held")]
+        start, boxed = stage1, self._within_duration_boxes(freed, stage1, stages)
+        if boxed is not None:
+            if boxed.success and getattr(boxed, "duration_box_inside", False):
+                boxed.stages = stages[:-1]
+                return boxed
+            start = boxed if boxed.success else start
+        out = self._solve("on_off", freed, guess=_SamePhases(start.solution, range(len(durations))),
+                          solver=self.remesh_warm_solver, multipliers=start.solution.multipliers)
+        out.stages = stages
         return out
+
+    def _within_duration_boxes(self, freed, start, stages):
+        """The freed stage of a re-mesh within trust regions on its phase durations
+        (``settings.remesh_duration_box_deg``, doubled and recentred while a duration ends on an
+        edge, ``remesh_box_rounds`` regions), from the held stage's solution ``start``; the last
+        solution (``duration_box_inside``: no duration on an edge, an optimum of ``freed``), or None
+        (no regions).  ``freed``'s own bounds are restored; each region's solve is appended to
+        ``stages``."""
+        s = self.settings
+        if s.remesh_duration_box_deg is None:
+            return None
+        P = self.period
+        free = [k for k in range(len(freed.phases)) if k not in freed.sprint_frozen]
+        bounds = [(freed.phases[k].duration_spec.lower, freed.phases[k].duration_spec.upper) for k in free]
+        out = None
+        try:
+            for r in range(s.remesh_box_rounds):
+                half = s.remesh_duration_box_deg * 2 ** r / 360.0 * P
+                centre = np.asarray(start.phase_layout()[0], float)
+                for k, (lo, hi) in zip(free, bounds):
+                    freed.phases[k].bound_duration(max(lo, centre[k] - half), min(hi, centre[k] + half))
+                out = self._solve("on_off", freed, guess=_SamePhases(start.solution, range(len(freed.phases))),
+                                  solver=self.remesh_warm_solver, multipliers=start.solution.multipliers)
+                stages.append(dict(out.summary(), phase_durations=f"within +-{2 ** r * s.remesh_duration_box_deg:g} deg"))
+                if not out.success:
+                    return out
+                d = np.asarray(out.phase_layout()[0], float)
+                edge = []
+                for k, (lo, hi) in zip(free, bounds):
+                    a, b = freed.phases[k].duration_spec.lower, freed.phases[k].duration_spec.upper
+                    near = 0.05 * (b - a)
+                    if (a > lo and d[k] - a < near) or (b < hi and b - d[k] < near):
+                        edge.append(k)
+                out.duration_box_inside = not edge
+                if not edge:
+                    return out
+                start = out
+            return out
+        finally:
+            for k, (lo, hi) in zip(free, bounds):
+                freed.phases[k].bound_duration(lo, hi)
 
     def solve_on_off_continued(self, source: "SprintSolution", intervals=None, update_order=True, mesh_factor=1,
                                durations_held_first=False):

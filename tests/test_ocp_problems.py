@@ -35,6 +35,36 @@ def test_bang_bang_switching_time_is_a_phase_boundary(scheme, symbolic):
         assert max(seg["max_error"].values()) < 1e-6
 
 
+def test_a_duration_bounded_again_is_solved_in_its_new_bounds_by_the_same_nlp():
+    """Phase.bound_duration after a solve: the same transcription and IPOPT instance (no build) solve
+    within the new bounds, and the old bounds solve as before.  Minimum time 0 -> 1 at rest with
+    |u| <= 1 takes 2 s; held to at least 3 s the bound is active (T = 3)."""
+    ocp = OptimalControlProblem("min_time_free_u")
+    ph = ocp.add_phase(Free(0.1, 10, 1.0), 20, "radau3")
+    x = ph.state("x", initial=0.0, final=1.0)
+    v = ph.state("v", initial=0.0, final=0.0)
+    u = ph.control("u", -1, 1)
+    ph.dynamics({x: v, v: u})
+    ocp.minimize(ph.duration)
+    solver = IpoptSolver()
+    free = solver.solve(ocp)
+    assert free.success and free.objective == pytest.approx(2.0, rel=1e-4)
+    built = ocp._nlp_cache
+    ph.bound_duration(3.0, 10.0)
+    held = solver.solve(ocp, guess=free)
+    assert ocp._nlp_cache is built
+    assert held.success and held.objective == pytest.approx(3.0, abs=1e-6)
+    ph.bound_duration(0.1, 10.0)
+    again = solver.solve(ocp, guess=held)
+    assert ocp._nlp_cache is built
+    assert again.success and again.objective == pytest.approx(free.objective, rel=1e-6)
+    with pytest.raises(ValueError, match="lower <= upper"):
+        ph.bound_duration(0.5, 0.4)
+    fixed = OptimalControlProblem("fixed")
+    with pytest.raises(ValueError, match="fixed"):
+        fixed.add_phase(1.0, 2, "radau3").bound_duration(0.5, 1.5)
+
+
 def test_any_problem_name_solves():
     """A problem name with characters CasADi does not allow in function names ('117.5 rpm')."""
     ocp = bang_bang()

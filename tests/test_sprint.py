@@ -261,6 +261,36 @@ def test_mesh_doubling(solved):
     assert fine.mean_power == pytest.approx(res["on_off"].mean_power, rel=5e-3)
 
 
+def test_the_freed_stage_of_a_mesh_doubling_ends_inside_its_trust_region():
+    """The stored 110 rpm point without activation dynamics on twice its intervals: unbounded, with
+    IPOPT's second-order corrections, its freed stage ran out of 1500 iterations (2026-12-20).  Now
+    its phase durations move within +- remesh_duration_box_deg of where the held stage left them,
+    and it ends inside that region (an optimum of the freed problem, not of the region), its mean
+    power within SPEC 5's 0.5 % of the stored optimum; the problem's own duration bounds are back."""
+    from problems.sprint_study import resolve_stored_point
+
+    prob, on_off = resolve_stored_point(_stored("no_activation_dynamics_110rpm"), max_iter=400)
+    assert on_off.success, on_off.status
+    fine = prob.refine_on_off(on_off, factor=2)
+    assert fine.success, fine.status
+    assert fine.duration_box_inside
+    assert [st["phase_durations"] for st in fine.stages][0] == "held"
+    assert all(st["phase_durations"].startswith("within") for st in fine.stages[1:])
+    assert sum(fine.phase_layout()[1]) == 2 * sum(on_off.phase_layout()[1])
+    assert fine.mean_power == pytest.approx(on_off.mean_power, rel=5e-3)
+    free = [ph.duration_spec for k, ph in enumerate(fine.ocp.phases) if k not in fine.ocp.sprint_frozen]
+    assert all(d.lower == 0.0 and d.upper == pytest.approx(prob.period) for d in free)
+    rounds = len(fine.stages)  # the held stage, the regions before the last, the last
+    reach = prob.settings.remesh_duration_box_deg * (2 ** rounds - 1) / 360 * prob.period
+    moved = np.abs(np.asarray(fine.phase_layout()[0]) - np.asarray(on_off.phase_layout()[0]))
+    assert np.all(moved <= reach * (1 + 1e-9))
+    for bad in (0.0, -1.0):
+        with pytest.raises(ValueError, match="remesh_duration_box_deg"):
+            SprintSettings(remesh_duration_box_deg=bad)
+    with pytest.raises(ValueError, match="remesh_box_rounds"):
+        SprintSettings(remesh_box_rounds=0)
+
+
 def _skewed_counts(on_off):
     """The on/off optimum's interval counts per phase, and a skewed split of the same total: half
     the longest phase's intervals given to the shortest phase, as continuation leaves them."""
@@ -1156,7 +1186,7 @@ def test_the_bound_runs_without_second_order_corrections():
     capped = IsokineticSprint(replace(prob.settings, max_iter=SprintStudySettings().bound_max_iter), prob.model)
     assert capped.bound_solver.options["max_soc"] == 0
     assert all("max_soc" not in sv.options for sv in (capped.solver, capped.warm_solver, capped.seeded_solver,
-                                                       capped.remesh_solver, capped.seeded_free_solver))
+                                                       capped.seeded_free_solver))
     bound = capped.solve_free_bound(on_off)
     assert bound.success, bound.status
     assert bound.mean_power >= on_off.mean_power * (1 - 1e-9)

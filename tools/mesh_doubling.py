@@ -32,7 +32,12 @@ def doubled(path, max_iter):
                 "largest_interval_deg": sol.mesh_report()["largest_interval_deg"],
                 "doubled_status": fine.status, "max_iter_per_stage": max_iter,
                 "held_stage_iterations": stages[0]["iterations"] if stages else None,
-                "freed_stage_iterations": fine.solution.iterations if stages else None,
+                # the freed stage: its solves within trust regions on the phase durations, and the last
+                "freed_stage_iterations": (sum(int(st.get("iterations") or 0) for st in stages[1:])
+                                           + fine.solution.iterations) if stages else None,
+                "freed_stage_solves": len(stages) if stages else None,
+                "freed_stage_ended": ("within its trust region" if getattr(fine, "duration_box_inside", False)
+                                      else "unbounded"),
                 "doubled_time_s": time.perf_counter() - t0})
     if fine.success:
         row["doubled_power_W"] = fine.mean_power_legs
