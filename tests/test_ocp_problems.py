@@ -35,17 +35,24 @@ def test_bang_bang_switching_time_is_a_phase_boundary(scheme, symbolic):
         assert max(seg["max_error"].values()) < 1e-6
 
 
-def test_a_duration_bounded_again_is_solved_in_its_new_bounds_by_the_same_nlp():
-    """Phase.bound_duration after a solve: the same transcription and IPOPT instance (no build) solve
-    within the new bounds, and the old bounds solve as before.  Minimum time 0 -> 1 at rest with
-    |u| <= 1 takes 2 s; held to at least 3 s the bound is active (T = 3)."""
+def min_time_free_control(intervals):
+    """Minimum time 0 -> 1 at rest, |u| <= 1, one phase: T = 2 (bang-bang u)."""
     ocp = OptimalControlProblem("min_time_free_u")
-    ph = ocp.add_phase(Free(0.1, 10, 1.0), 20, "radau3")
+    ph = ocp.add_phase(Free(0.1, 10, 1.0), intervals, "radau3")
     x = ph.state("x", initial=0.0, final=1.0)
     v = ph.state("v", initial=0.0, final=0.0)
     u = ph.control("u", -1, 1)
     ph.dynamics({x: v, v: u})
     ocp.minimize(ph.duration)
+    return ocp
+
+
+def test_a_duration_bounded_again_is_solved_in_its_new_bounds_by_the_same_nlp():
+    """Phase.bound_duration after a solve: the same transcription and IPOPT instance (no build) solve
+    within the new bounds, and the old bounds solve as before.  Minimum time 0 -> 1 at rest with
+    |u| <= 1 takes 2 s; held to at least 3 s the bound is active (T = 3)."""
+    ocp = min_time_free_control(20)
+    ph = ocp.phases[0]
     solver = IpoptSolver()
     free = solver.solve(ocp)
     assert free.success and free.objective == pytest.approx(2.0, rel=1e-4)
@@ -74,14 +81,7 @@ def test_any_problem_name_solves():
 
 
 def test_single_phase_free_control_matches_bang_bang():
-    ocp = OptimalControlProblem("min_time_free_u")
-    ph = ocp.add_phase(Free(0.1, 10, 1.0), 40, "radau3")
-    x = ph.state("x", initial=0.0, final=1.0)
-    v = ph.state("v", initial=0.0, final=0.0)
-    u = ph.control("u", -1, 1)
-    ph.dynamics({x: v, v: u})
-    ocp.minimize(ph.duration)
-    sol = IpoptSolver().solve(ocp)
+    sol = IpoptSolver().solve(min_time_free_control(40))
     assert sol.success
     assert sol.objective == pytest.approx(2.0, rel=1e-4)
 

@@ -3,12 +3,12 @@ changes optimal mean power by < 0.5 %", at every stored cadence instead of 120 r
 
 Each stored on/off point (phases) is solved again at its own cadence from its stored seed, then on
 twice its intervals per phase (``IsokineticSprint.refine_on_off``: the phase durations held first,
-then freed), each stage capped at ``--max-iter`` IPOPT iterations.  Writes ``mesh_doubling.csv``
-next to the points folder.
+then freed within trust regions on the durations), each solve capped at ``--max-iter`` IPOPT
+iterations.  Writes ``mesh_doubling.csv`` next to the points folder.
 
 Run: .venv/bin/python tools/mesh_doubling.py [--folder results/van_soest] [--workers 2] [--max-iter 400]
 [--points standard_60rpm,...]
-(17 min for the 38 committed points on 2 quiet cores, 24 min with other runs beside it).
+(4.6 min for the 38 committed points on 2 cores, 2026-12-22; 17-24 min before the trust regions).
 """
 from __future__ import annotations
 
