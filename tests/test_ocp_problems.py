@@ -35,14 +35,21 @@ def test_bang_bang_switching_time_is_a_phase_boundary(scheme, symbolic):
         assert max(seg["max_error"].values()) < 1e-6
 
 
-def min_time_free_control(intervals):
-    """Minimum time 0 -> 1 at rest, |u| <= 1, one phase: T = 2 (bang-bang u)."""
-    ocp = OptimalControlProblem("min_time_free_u")
-    ph = ocp.add_phase(Free(0.1, 10, 1.0), intervals, "radau3")
+def rest_to_rest(name, duration, intervals, u_max):
+    """A double integrator moved 0 -> 1, at rest at both ends, |u| <= u_max, in one phase of
+    ``duration``: (problem, phase, u), its objective still to set."""
+    ocp = OptimalControlProblem(name)
+    ph = ocp.add_phase(duration, intervals, "radau3")
     x = ph.state("x", initial=0.0, final=1.0)
     v = ph.state("v", initial=0.0, final=0.0)
-    u = ph.control("u", -1, 1)
+    u = ph.control("u", -u_max, u_max)
     ph.dynamics({x: v, v: u})
+    return ocp, ph, u
+
+
+def min_time_free_control(intervals):
+    """Minimum time 0 -> 1 at rest, |u| <= 1, one phase: T = 2 (bang-bang u)."""
+    ocp, ph, _ = rest_to_rest("min_time_free_u", Free(0.1, 10, 1.0), intervals, 1.0)
     ocp.minimize(ph.duration)
     return ocp
 
@@ -352,12 +359,7 @@ def test_lagrangian_gradient_is_the_sensitivity_of_the_optimum():
     minus the duration's bound multiplier (KKT).  A rebuilt problem has the same layout, a finer
     mesh does not."""
     def build(intervals=10):
-        ocp = OptimalControlProblem("min_energy")
-        ph = ocp.add_phase(Free(0.5, 1.5, 1.0), intervals, "radau3")
-        x = ph.state("x", initial=0.0, final=1.0)
-        v = ph.state("v", initial=0.0, final=0.0)
-        u = ph.control("u", -100, 100)
-        ph.dynamics({x: v, v: u})
+        ocp, ph, u = rest_to_rest("min_energy", Free(0.5, 1.5, 1.0), intervals, 100.0)
         ocp.minimize(ph.integral(u ** 2))
         return ocp
 
