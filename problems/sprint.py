@@ -1613,8 +1613,12 @@ def _phases_by_hatze_rate(fast, smooth, final, steps, log=None, doublings=0):
         if not nxt.success:
             break
         on = nxt
-    out = final.solve_on_off_continued(on, update_order=False)
-    record(out, "gamma = c STIM", "phases continued from the fastest m")
+    # phase durations held at the fastest m's first, then freed (solve_on_off_continued's two
+    # stages): from a sweep's cold-chain point at 120 rpm 71 iterations, 37 s, 1490.4 W, where the
+    # one-stage step ran past 300 s (and past 900 s) without converging, a whole worker lost in the
+    # sweep of 2026-12-22; from the stored standard point one stage had taken 424-794 iterations
+    out = final.solve_on_off_continued(on, update_order=False, durations_held_first=True)
+    record(out, "gamma = c STIM", "phases continued from the fastest m, durations held first")
     return out
 
 
