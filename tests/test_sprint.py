@@ -931,7 +931,7 @@ def test_the_model_without_activation_dynamics_steps_in_cadence_from_its_phases(
 def test_the_homotopy_ends_with_phases_continued_from_the_fastest_rate():
     """The end of the Hatze-rate homotopy (stubs, no solve): phases at the fastest m from its smooth
     optimum, m doubled with those phases (a failed doubling keeps the last), then gamma = c STIM
-    with them; every step is recorded with its m and how its switches were held."""
+    with them, their durations held first; every step is recorded with its m and how its switches were held."""
     from types import SimpleNamespace
 
     from problems.sprint import _phases_by_hatze_rate
@@ -949,8 +949,8 @@ def test_the_homotopy_ends_with_phases_continued_from_the_fastest_rate():
         def with_hatze_rate(m2):
             return problem(m2, continued_ok=False)  # the doubling fails
 
-        def continued(source, update_order):
-            calls.append((m, source.mean_power_legs))
+        def continued(source, update_order, durations_held_first=False):
+            calls.append((m, source.mean_power_legs, durations_held_first))
             return Sol(continued_ok, 3.0)
         return SimpleNamespace(model=SimpleNamespace(muscles=SimpleNamespace(activation_dynamics=SimpleNamespace(m=m))),
                                settings=SimpleNamespace(cadence_rpm=120.0), with_hatze_rate=with_hatze_rate,
@@ -959,7 +959,9 @@ def test_the_homotopy_ends_with_phases_continued_from_the_fastest_rate():
     steps = []
     out = _phases_by_hatze_rate(problem(180.0), "smooth", problem(None), steps, doublings=1)
     assert out.success and out.mean_power_legs == 3.0
-    assert calls == [(360.0, 2.0), (None, 2.0)]  # the failed m x 2 is skipped: gamma = STIM from m = 180
+    # the failed m x 2 is skipped: gamma = STIM from m = 180, its durations held first (in one stage
+    # it did not converge in 900 s from a sweep's own 120 rpm point)
+    assert calls == [(360.0, 2.0, False), (None, 2.0, True)]
     assert [(st["hatze_m"], st["success"]) for st in steps] == [("180 1/s", True), ("360 1/s", False),
                                                                  ("gamma = c STIM", True)]
     assert all(st["hard_switches"] for st in steps)
