@@ -1597,7 +1597,9 @@ def _phases_by_hatze_rate(fast, smooth, final, steps, log=None, doublings=0):
     m = fast.model.muscles.activation_dynamics.m
 
     def record(sol, label, how):
+        # (a solve in stages, the durations held first: the stages before its last, for hatze_rate_table)
         steps.append(dict(sol.summary(), hatze_m=label, hard_switches=how,
+                          **({"stages": sol.stages} if getattr(sol, "stages", None) else {}),
                           **({"mean_power_W": sol.mean_power_legs} if sol.success else {})))
         if log:
             log(f"    on/off {final.settings.cadence_rpm:g} rpm with phases, Hatze m {label}: {sol.status}")

@@ -1223,10 +1223,15 @@ def hatze_rate_table(point):
         if not (label or exact) or not st.get("success"):
             continue
         m = None if exact or label.startswith("gamma") else float(label.split()[0])  # None: gamma = c STIM
+        every = st.get("stages", []) + [st]  # a step solved in stages counts all of them
+
+        def total(k):
+            return None if st.get(k) is None else sum(float(x.get(k) or 0.0) for x in every)
         rows.append({"hatze_m_per_s": m, "calcium_time_constant_ms": 0.0 if m is None else 1e3 / m,
                      "switches": "hard (phases)" if exact or st.get("hard_switches") else "smooth",
                      "on_off_power_W": st["mean_power_W"],
-                     "iterations": st.get("iterations"), "solve_time_s": st.get("build_and_solve_time_s")})
+                     "iterations": None if st.get("iterations") is None else int(total("iterations")),
+                     "solve_time_s": total("build_and_solve_time_s")})
     return pd.DataFrame(rows) if rows else None
 
 

@@ -870,6 +870,12 @@ def test_hatze_rate_table_reads_the_homotopy_steps_of_a_point():
     t = hatze_rate_table({"success": True, "cadence_rpm": 120.0, "continuation": steps[:3] + phases})
     assert list(t.switches) == ["smooth", "smooth", "hard (phases)", "hard (phases)"]
     assert list(t.hatze_m_per_s.iloc[:3]) == [11.25, 22.5, 180.0] and np.isnan(t.hatze_m_per_s.iloc[-1])
+    # gamma = c STIM solved in stages (durations held first): its iterations and time over all of them
+    staged = dict(phases[1], iterations=64, build_and_solve_time_s=3.0,
+                  stages=[{"iterations": 45, "build_and_solve_time_s": 5.0}, {"iterations": 53,
+                                                                             "build_and_solve_time_s": 2.0}])
+    t = hatze_rate_table({"success": True, "cadence_rpm": 120.0, "continuation": steps[:3] + [phases[0], staged]})
+    assert t.iterations.iloc[-1] == 64 + 45 + 53 and t.solve_time_s.iloc[-1] == pytest.approx(10.0)
     assert hatze_rate_table({"success": False, "continuation": steps}) is None
     assert hatze_rate_table({"success": True, "continuation": [{"cadence_rpm": 125.0, "success": True}]}) is None
     # a point replaced by another branch (sprint_study.follow_branch) keeps the homotopy it replaced
