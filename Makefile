@@ -40,7 +40,7 @@ sprint-sweep: $(STAMP)
 	$(BIN)/cyclingocp sprint --sweep 60:240:10 --model standard --out results/van_soest --reroute standard_160rpm
 
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n auto --dist loadgroup
 
 benchmark: $(STAMP)
 	$(BIN)/python benchmarks/workloop_single.py
