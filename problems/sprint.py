@@ -528,18 +528,24 @@ class IsokineticSprint:
             return self._solve(SMOOTH, ocp, guess=guess, solver=self.warm_free_solver, multipliers=lam)
         return self._solve(SMOOTH, ocp, guess=guess, solver=self.seeded_free_solver)
 
-    def solve_on_off_from_smooth(self, smooth):
+    def solve_on_off_from_smooth(self, smooth, durations_held_first=False):
         """On/off with phases (hard switches, exact) seeded by a smooth on/off optimum of this model
         (``smooth``: SprintSolution or StoredOnOff, any cadence): its switch order at its crank
         angles, and the muscles simulated under hard switches along its foot motion
         (:meth:`simulated_guess`).  Model without activation dynamics at 120 rpm: 1490.3 W against
         1488.9 W smooth, hard-switch re-simulation -0.01 % (smooth: -0.51 %), 581 iterations; from
-        the smooth optimum's own states (1.05 infeasible at a switch) IPOPT fell into restoration."""
+        the smooth optimum's own states (1.05 infeasible at a switch) IPOPT fell into restoration.
+        ``durations_held_first``: the phase durations first held at the smooth switches' spacing
+        (:meth:`_held_then_freed`)."""
         r = self.period / smooth.period
         events = [(t * r, i, sign) for t, i, sign in smooth.solved_events()]
         declared = self.simulated_guess(on_off_angles_of(smooth, self.model.names), _foot_motion_of(smooth, r))
         ocp = self.build_on_off(events, guess=declared)
         ocp.lift_phase_times = False  # a rough start, as in solve_on_off
+        if durations_held_first:
+            held = self.build_on_off(events, guess=declared, frozen=tuple(range(len(ocp.phases))))
+            held.lift_phase_times = False
+            return self._held_then_freed(ocp, None, held=held)
         return self._solve("on_off", ocp, solver=self.seeded_solver)
 
     def _phase_durations_guess(self, events):
@@ -1132,19 +1138,22 @@ class IsokineticSprint:
         phases = range(len(durations))
         return self._held_then_freed(freed, lambda ocp: _SamePhases(on_off.solution, phases))
 
-    def _held_then_freed(self, freed, guess, multipliers=None):
+    def _held_then_freed(self, freed, guess, multipliers=None, held=None):
         """The on/off problem ``freed`` in two stages: first with every phase duration held at its
         layout's (what is left to find is the periodic response to fixed switch times), then
         ``freed`` itself, seeded by stage 1's nodes and multipliers.  ``guess``: the guess of a
-        problem (a function of it); ``multipliers``: a warm start of stage 1 (same layout)."""
+        problem (a function of it; None: ``held`` declares its own); ``multipliers``: a warm start
+        of stage 1 (same layout); ``held``: stage 1's problem where the caller built it."""
         durations = freed.sprint_phase_guess[1]
-        held = self.build_on_off(freed.sprint_events, layout=(durations, [ph.intervals for ph in freed.phases]),
-                                 frozen=tuple(range(len(durations))))
-        held.lift_phase_times = freed.lift_phase_times
+        if held is None:
+            held = self.build_on_off(freed.sprint_events, layout=(durations, [ph.intervals for ph in freed.phases]),
+                                     frozen=tuple(range(len(durations))))
+            held.lift_phase_times = freed.lift_phase_times
+        start_guess = guess(held) if guess is not None else None
         if multipliers is not None and self.warm_solver.accepts(held, multipliers):
-            stage1 = self._solve("on_off", held, guess=guess(held), solver=self.warm_solver, multipliers=multipliers)
+            stage1 = self._solve("on_off", held, guess=start_guess, solver=self.warm_solver, multipliers=multipliers)
         else:
-            stage1 = self._solve("on_off", held, guess=guess(held), solver=self.remesh_solver)
+            stage1 = self._solve("on_off", held, guess=start_guess, solver=self.remesh_solver)
         stage1.stages = []
         if not stage1.success:
             if stage1.solution is None or not stage1.solution.feasible:
@@ -1604,8 +1613,10 @@ def _phases_by_hatze_rate(fast, smooth, final, steps, log=None, doublings=0):
         if log:
             log(f"    on/off {final.settings.cadence_rpm:g} rpm with phases, Hatze m {label}: {sol.status}")
 
-    on = fast.solve_on_off_from_smooth(smooth)
-    record(on, f"{m:g} 1/s", "phases seeded by the smooth optimum")
+    # the durations held first here too: from a sweep's cold-chain 120 rpm point 190 iterations,
+    # 11 s, 1490.2 W, against 666, 88 s, 1490.0 W in one stage (its end then 1490.84 against 1490.39 W)
+    on = fast.solve_on_off_from_smooth(smooth, durations_held_first=True)
+    record(on, f"{m:g} 1/s", "phases seeded by the smooth optimum, durations held first")
     if not on.success:
         return on
     for _ in range(doublings):

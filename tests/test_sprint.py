@@ -757,6 +757,19 @@ def test_smooth_on_off_reproduces_the_phase_optimum_and_its_hard_switches(solved
     assert abs(smooth.energy_balance()["imbalance_J"]) < 1e-3 * smooth.energy_balance()["muscle_work_J"]
 
 
+def test_phases_from_a_smooth_optimum_can_hold_their_durations_first(solved, smooth):
+    """Phases seeded by a smooth optimum, their durations first held at its switches' spacing (the
+    Hatze-rate homotopy's last smooth step ends this way: 666 iterations in one stage from a
+    sweep's point, 190 held first): the held stage is recorded, and the freed optimum is the phase
+    optimum's neighbour, as from one stage, and re-simulates within 0.5 %."""
+    prob, res = solved
+    on = prob.solve_on_off_from_smooth(smooth, durations_held_first=True)
+    assert on.success, on.status
+    assert on.stages and on.stages[0]["phase_durations"] == "held" and on.stages[0]["success"]
+    assert on.mean_power == pytest.approx(res["on_off"].mean_power, rel=3e-3)
+    assert on.resimulate() == pytest.approx(on.mean_power, rel=5e-3)
+
+
 def test_smooth_seed_round_trips_with_its_angles_and_multipliers(solved, smooth):
     import json
 
@@ -936,7 +949,7 @@ def test_the_model_without_activation_dynamics_steps_in_cadence_from_its_phases(
 
 def test_the_homotopy_ends_with_phases_continued_from_the_fastest_rate():
     """The end of the Hatze-rate homotopy (stubs, no solve): phases at the fastest m from its smooth
-    optimum, m doubled with those phases (a failed doubling keeps the last), then gamma = c STIM
+    optimum (durations held first), m doubled with those phases (a failed doubling keeps the last), then gamma = c STIM
     with them, their durations held first; every step is recorded with its m and how its switches were held."""
     from types import SimpleNamespace
 
@@ -960,14 +973,18 @@ def test_the_homotopy_ends_with_phases_continued_from_the_fastest_rate():
             return Sol(continued_ok, 3.0)
         return SimpleNamespace(model=SimpleNamespace(muscles=SimpleNamespace(activation_dynamics=SimpleNamespace(m=m))),
                                settings=SimpleNamespace(cadence_rpm=120.0), with_hatze_rate=with_hatze_rate,
-                               solve_on_off_from_smooth=lambda smooth: Sol(True, 2.0), solve_on_off_continued=continued)
+                               solve_on_off_from_smooth=from_smooth, solve_on_off_continued=continued)
+
+    def from_smooth(smooth, durations_held_first=False):
+        calls.append(("smooth", smooth, durations_held_first))
+        return Sol(True, 2.0)
 
     steps = []
     out = _phases_by_hatze_rate(problem(180.0), "smooth", problem(None), steps, doublings=1)
     assert out.success and out.mean_power_legs == 3.0
     # the failed m x 2 is skipped: gamma = STIM from m = 180, its durations held first (in one stage
     # it did not converge in 900 s from a sweep's own 120 rpm point)
-    assert calls == [(360.0, 2.0, False), (None, 2.0, True)]
+    assert calls == [("smooth", "smooth", True), (360.0, 2.0, False), (None, 2.0, True)]
     assert [(st["hatze_m"], st["success"]) for st in steps] == [("180 1/s", True), ("360 1/s", False),
                                                                  ("gamma = c STIM", True)]
     assert all(st["hard_switches"] for st in steps)
