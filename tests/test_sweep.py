@@ -954,6 +954,37 @@ def test_the_stored_point_tools_can_run_over_some_points_and_replace_only_their_
     assert len(pd.read_csv(tmp_path / "t.csv")) == 1
 
 
+def test_the_second_stage_again_leaves_alone_a_point_whose_optimum_rebuilds_elsewhere(tmp_path, monkeypatch):
+    """tools/second_stage_again: a point whose stored optimum, rebuilt for its second stage, gives
+    another power is not written over (its bound and checks would be another optimum's); one that
+    rebuilds to its own power is rewritten with the new second stage."""
+    from pathlib import Path
+
+    import problems.sprint_study as study_module
+
+    monkeypatch.syspath_prepend(str(Path(__file__).parents[1] / "tools"))
+    import second_stage_again
+
+    stored = {"model": "standard", "cadence_rpm": 100.0, "success": True, "on_off_power_W": 1200.0,
+              "on_off_seed": {"stub": True}, "free_power_W": 1.0}
+    path = tmp_path / "points" / "standard_100rpm.json"
+    path.parent.mkdir()
+    rebuilt_power = {"W": 1190.0}
+
+    def finish(args, point, study):
+        return dict(point, success=True, status="Solve_Succeeded", free_power_W=1210.0, mesh={"intervals": 60},
+                    rebuilt={"status": "Solve_Succeeded", "iterations": 3, "on_off_power_W": rebuilt_power["W"]})
+
+    monkeypatch.setattr(study_module, "finish_point", finish)
+    path.write_text(json.dumps(stored))
+    row = second_stage_again.again(path)
+    assert row["status"].startswith("left alone") and "1190" in row["status"]
+    assert json.loads(path.read_text())["free_power_W"] == 1.0  # not written
+    rebuilt_power["W"] = 1200.0 * (1 + 1e-9)
+    row = second_stage_again.again(path)
+    assert row["status"] == "Solve_Succeeded" and json.loads(path.read_text())["free_power_W"] == 1210.0
+
+
 def test_a_failed_points_waypoint_seeds_the_points_beyond_it(tmp_path):
     """A failed point whose result carries a ``waypoint`` (an off-grid solution its walk reached)
     leaves it as a seed: on 0, 10, 20, 30 from 0, 20 fails having reached 14; 30 (waiting for 20,

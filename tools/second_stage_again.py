@@ -3,8 +3,8 @@ it (``sprint_study.finish_point``): the on/off optimum rebuilt from its stored s
 checks (one cycle, the periodic orbit where that misses or does not return, and the mesh refined
 where the exact power still misses: ``SprintStudySettings.refine_untrusted_mesh_factor``), the
 free-STIM bound, trajectories and switch prices.  For points whose second stage predates a change
-of it; a point whose optimum does not rebuild is left alone.  Then ``make run`` (or
-``cyclingocp sprint --sweep ... --stored-only``) rewrites the tables and figures.
+of it; a point whose optimum does not rebuild, or rebuilds to another power, is left alone.  Then
+``make run`` (or ``cyclingocp sprint --sweep ... --stored-only``) rewrites the tables and figures.
 
 Run: .venv/bin/python tools/second_stage_again.py --points standard_60rpm [--folder results/van_soest]
 [--workers 2]   (20-60 s a point)
@@ -14,7 +14,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from stored_point_runs import point_keys, point_run_parser, reported, run_over_points
+from stored_point_runs import point_keys, point_run_parser, power_differs_from_stored, reported, run_over_points
 
 
 def again(path):
@@ -31,6 +31,11 @@ def again(path):
     r = finish_point(point_args(study, d["model"], d["cadence_rpm"]), point, study)
     if not r.get("success"):
         return dict(row, status=f"left alone: {r.get('status')}")
+    # (its bound and checks would be of another optimum than the stored one it is written over)
+    rebuilt = r.get("rebuilt") or {}
+    why = rebuilt and power_differs_from_stored(rebuilt.get("on_off_power_W"), rebuilt.get("status"), d)
+    if why:
+        return dict(row, status=why)
     write_point(Path(path).parent, Path(path).stem, r)
     refined = r.get("mesh_refined") or {}
     return dict(row, status=r["status"], on_off_power_W=r["on_off_power_W"], intervals=r["mesh"]["intervals"],

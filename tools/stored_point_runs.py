@@ -28,11 +28,16 @@ def differs_from_stored(on_off, point, rel_tol=1e-6):
     """Why ``on_off``, a stored point solved again from its seed (:func:`resolved`), is not the
     stored optimum (failed, or its power off by more than ``rel_tol``, relative), or None: a tool
     that writes into the point leaves such a point alone."""
+    return power_differs_from_stored(on_off.mean_power_legs if on_off.success else None, on_off.status, point, rel_tol)
+
+
+def power_differs_from_stored(power_W, status, point, rel_tol=1e-6):
+    """:func:`differs_from_stored` from the rebuilt optimum's power [W, all legs; None: failed] and
+    IPOPT status, as ``finish_point`` records them (``rebuilt``)."""
     stored = point["on_off_power_W"]
-    if on_off.success and abs(on_off.mean_power_legs - stored) <= rel_tol * abs(stored):
+    if power_W is not None and abs(power_W - stored) <= rel_tol * abs(stored):
         return None
-    got = on_off.mean_power_legs if on_off.success else on_off.status
-    return f"left alone: its optimum solved again gives {got} (stored {stored:.4f} W)"
+    return f"left alone: its optimum solved again gives {power_W if power_W is not None else status} (stored {stored:.4f} W)"
 
 
 def run_over_points(folder, analyse, describe, workers=2, *args, keys=None):
