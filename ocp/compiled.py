@@ -7,7 +7,10 @@ gcc -O1 in 4 s).  A Function whose C code is the same (the same model in another
 solve, another process) is compiled once: the cache key is a hash of the code.
 
 ``CYCLINGOCP_COMPILE_CACHE`` names the cache folder (default ``~/.cache/cyclingocp/compiled``);
-``CYCLINGOCP_COMPILE=0`` switches compilation off (the Functions are then evaluated as they are).
+``CYCLINGOCP_COMPILE=0`` switches compilation off (the Functions are then evaluated as they are);
+``CYCLINGOCP_COMPILE_CACHE_MB`` caps the folder's size (default 500 MB; a test run adds ~5 MB, and
+every change of a model or of CasADi adds its own libraries): after each compilation the libraries
+used longest ago go first.
 """
 from __future__ import annotations
 
@@ -38,6 +41,42 @@ def remember(cache: dict, key, value, kept=None):
         cache.pop(next(iter(cache)))
     return value
 stats = {"compiled": 0, "loaded_from_disk": 0, "reused": 0, "failed": 0}
+
+
+def cache_limit_bytes() -> int:
+    return int(float(os.environ.get("CYCLINGOCP_COMPILE_CACHE_MB", "500")) * 2 ** 20)
+
+
+def prune(folder: Path, limit_bytes: int, keep: Path | None = None) -> list[str]:
+    """Delete the libraries of ``folder`` used longest ago (by modification time, which a load
+    refreshes) until the rest fit in ``limit_bytes``; ``keep`` (the library just compiled) and a
+    library whose key another process holds (compiling or loading it) are skipped.  Returns the names deleted.  (A process that has loaded a
+    deleted library keeps it; one that looks for it again compiles it again.)"""
+    libs = []
+    for lib in folder.glob("*.so"):
+        try:
+            st = lib.stat()
+        except FileNotFoundError:
+            continue
+        libs.append((st.st_mtime, st.st_size, lib))
+    total = sum(size for _, size, _ in libs)
+    deleted = []
+    for _, size, lib in sorted(libs, key=lambda x: x[0]):
+        if total <= limit_bytes:
+            break
+        if keep is not None and lib.name == keep.name:
+            continue
+        lock_path = folder / f"{lib.stem.rsplit('_', 1)[-1]}.lock"
+        with open(lock_path, "a") as lock:
+            try:
+                fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                continue
+            lib.unlink(missing_ok=True)
+            lock_path.unlink(missing_ok=True)
+        total -= size
+        deleted.append(lib.name)
+    return deleted
 
 
 def cache_folder() -> Path:
@@ -79,6 +118,7 @@ def _compiled(f: ca.Function) -> ca.Function:
         return _loaded[key]
     folder = cache_folder()
     lib = folder / f"{f.name()}_{key}.so"
+    new_library = False
     try:
         folder.mkdir(parents=True, exist_ok=True)
         # one process compiles a key, the others wait for it (sweep workers building the same model)
@@ -86,6 +126,7 @@ def _compiled(f: ca.Function) -> ca.Function:
             fcntl.flock(lock, fcntl.LOCK_EX)
             if lib.exists():
                 stats["loaded_from_disk"] += 1
+                os.utime(lib)  # used now: the last to be pruned
             else:
                 with tempfile.TemporaryDirectory(dir=folder) as tmp:
                     c_file, so_file = Path(tmp, "f.c"), Path(tmp, "f.so")
@@ -96,7 +137,10 @@ def _compiled(f: ca.Function) -> ca.Function:
                         raise RuntimeError(f"exit status {run.returncode}: {run.stderr.strip()[-2000:]}")
                     os.replace(so_file, lib)  # atomic: a reader never sees half a library
                 stats["compiled"] += 1
+                new_library = True
         out = ca.external(f.name(), str(lib))
+        if new_library:  # (outside this key's lock, which prune would find held; after loading it)
+            prune(folder, cache_limit_bytes(), keep=lib)
     except Exception as err:  # noqa: BLE001 - any failure falls back to the interpreted Function
         stats["failed"] += 1
         warnings.warn(f"compiling CasADi function '{f.name()}' with {COMPILER} failed ({err}); it is evaluated "

@@ -204,6 +204,39 @@ def test_compiled_node_functions_give_the_same_derivatives_and_compile_once(monk
     assert compiled.stats["compiled"] == 3 and compiled.stats["loaded_from_disk"] == 3
 
 
+def test_the_compile_cache_keeps_to_its_size_dropping_the_libraries_used_longest_ago(monkeypatch, tmp_path):
+    """ocp.compiled.prune: the oldest libraries go until the rest fit, a library whose key another
+    process holds stays; a compilation prunes the folder to CYCLINGOCP_COMPILE_CACHE_MB and a load
+    from the disk marks its library as used now."""
+    import fcntl
+    import os
+
+    from ocp.compiled import prune
+
+    for k, name in enumerate(("node_hessian_aaa", "node_jacobian_bbb", "rhs_ccc", "forward_ddd")):
+        lib = tmp_path / f"{name}.so"
+        lib.write_bytes(b"x" * 1000)
+        os.utime(lib, (1000.0 + k, 1000.0 + k))
+    (tmp_path / "aaa.lock").write_text("")
+    with open(tmp_path / "aaa.lock") as held:  # (flock: another open file is another holder)
+        fcntl.flock(held, fcntl.LOCK_EX)
+        assert prune(tmp_path, 2500) == ["node_jacobian_bbb.so", "rhs_ccc.so"]
+    assert sorted(p.name for p in tmp_path.glob("*.so")) == ["forward_ddd.so", "node_hessian_aaa.so"]
+    assert prune(tmp_path, 2500) == [] and prune(tmp_path, 1000) == ["node_hessian_aaa.so"]
+
+    compiled = _fresh_compile_cache(monkeypatch, tmp_path)
+    monkeypatch.setenv("CYCLINGOCP_COMPILE_CACHE_MB", str(1500 / 2 ** 20))
+    NodeAssembly(Transcription(_held_phases(), "MX"), compiled=True)
+    assert compiled.stats["compiled"] == 3
+    # each new library pruned the folder: the old one and every new one but the last went (each > 1500 B)
+    assert [p.name.rsplit("_", 1)[0] for p in tmp_path.glob("*.so")] == ["node_integrand_gradient"]
+    last = next(tmp_path.glob("*.so"))
+    os.utime(last, (1000.0, 1000.0))
+    _forget_compiled_functions(monkeypatch)
+    NodeAssembly(Transcription(_held_phases(), "MX"), compiled=True)
+    assert last.exists() and last.stat().st_mtime > 1e9  # loaded from the disk: used now
+
+
 def test_a_failing_compiler_falls_back_to_casadi_with_a_warning(monkeypatch, tmp_path):
     compiled = _fresh_compile_cache(monkeypatch, tmp_path)
     monkeypatch.setattr(compiled, "COMPILER", "false")  # exits 1 without a word
