@@ -109,10 +109,14 @@ class SprintStudySettings:
     # a walk from a smooth point first turns it into phases at its own cadence (full iteration
     # budget) and walks with phases (continue_on_off's hard_switches)
     hard_switches: bool = True
-    # IPOPT iterations of the free-STIM bound of each point: at 60-90 rpm it ran out of 2000
-    # (300-940 s, most of those points' time) where the continued on/off took 1-6 s; the bounds
-    # that converged took ~70-140 s
-    bound_max_iter: int = 600
+    # IPOPT iterations of the free-STIM bound of each point: at 60-90 rpm it once ran out of 2000
+    # (300-940 s, most of those points' time; an earlier form of the bound).  600 until 2026-12-22:
+    # in a sweep from scratch 6 of 19 bounds without activation dynamics ran out of them, and from
+    # those points all 6 converge in 169-667 (10-25 s each), their power still rising steadily at 600
+    bound_max_iter: int = 1000
+    # IPOPT iterations of each free-STIM walk step of the free-STIM route (_on_off_by_free_stim;
+    # the bound's budget until the bound's was raised)
+    free_walk_max_iter: int = 600
     # where a point of the model without activation dynamics starts: "neighbour" (continuation in
     # cadence from a solved point of its model, else from the standard model: no_activation_start)
     # or "standard" (always from the standard model's point at the nearest cadence, as
@@ -229,6 +233,8 @@ class SprintStudySettings:
             raise ValueError(f"no_activation_from must be 'neighbour' or 'standard', got {self.no_activation_from!r}.")
         if not (isinstance(self.bound_max_iter, int) and self.bound_max_iter >= 1):
             raise ValueError(f"bound_max_iter must be a whole number >= 1, got {self.bound_max_iter}.")
+        if not (isinstance(self.free_walk_max_iter, int) and self.free_walk_max_iter >= 1):
+            raise ValueError(f"free_walk_max_iter must be a whole number >= 1, got {self.free_walk_max_iter}.")
         if not (isinstance(self.free_route_max_iter, int) and self.free_route_max_iter >= 1):
             raise ValueError(f"free_route_max_iter must be a whole number >= 1, got {self.free_route_max_iter}.")
         chain = self.chain_rebalance_tolerance_intervals
@@ -406,7 +412,7 @@ def _on_off_by_free_stim(settings, seed, study):
     At 220 rpm, standard model, from the 200 rpm point: free STIM in 5 rpm steps, then on/off in
     198 s (835.1 W, re-simulated 835.0 W), where the on/off walk had failed beyond 202.5 rpm."""
     stored = StoredOnOff.from_dict(seed["on_off_seed"])
-    prob, free, steps = continue_free(replace(settings, max_iter=study.bound_max_iter), stored,
+    prob, free, steps = continue_free(replace(settings, max_iter=study.free_walk_max_iter), stored,
                                       study.cadence_step_rpm, log=_log)
     if not free.success:
         return prob, free, steps

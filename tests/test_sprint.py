@@ -1017,8 +1017,8 @@ def test_a_stored_point_guesses_each_phase_from_its_own_nodes():
 
 def test_the_free_stim_route_caps_its_on_off_solve(monkeypatch):
     """After a failed walk the on/off solve from the walked free optimum has its own budget (it
-    converged in 103-175 iterations where it converged; failures ran 2000, up to 20 min) and is
-    solved on the cold chain's coarse mesh first."""
+    converged in 103-175 iterations where it converged; failures ran 2000, up to 20 min), as have
+    the free walk's steps, and is solved on the cold chain's coarse mesh first."""
     from problems import sprint_study
 
     class Free:
@@ -1027,6 +1027,7 @@ def test_the_free_stim_route_caps_its_on_off_solve(monkeypatch):
     seen = {}
 
     def fake_continue_free(settings, stored, step, log=None):
+        seen["walk_max_iter"] = settings.max_iter
         return sprint_study.IsokineticSprint(settings), Free(), []
 
     def fake_solve_on_off(self, free, intervals=None, solver=None):
@@ -1044,15 +1045,19 @@ def test_the_free_stim_route_caps_its_on_off_solve(monkeypatch):
     monkeypatch.setattr(sprint_study, "continue_free", fake_continue_free)
     monkeypatch.setattr(sprint_study.IsokineticSprint, "solve_on_off", fake_solve_on_off)
     monkeypatch.setattr(sprint_study.StoredOnOff, "from_dict", staticmethod(lambda d: None))
-    study = sprint_study.SprintStudySettings(free_route_max_iter=123)
+    study = sprint_study.SprintStudySettings(free_route_max_iter=123, free_walk_max_iter=45)
     sprint_study._on_off_by_free_stim(SprintSettings(cadence_rpm=220.0), {"on_off_seed": {}}, study)
-    assert seen["max_iter"] == 123
+    # the free walk's steps have a budget of their own, not the bound's (raised to 1000: every
+    # bound that ran out of 600 in a sweep converged by 667)
+    assert seen["max_iter"] == 123 and seen["walk_max_iter"] == 45 != study.bound_max_iter
     # coarse first, as the cold chain (on 60 intervals this solve failed at 220-240 rpm); without
     # MUMPS's permuting scaling, then (the fake fails) with IPOPT's default
     assert seen["intervals"] == SprintSettings().cold_intervals == 30
     assert seen["solvers"] == [0, None]
     with pytest.raises(ValueError, match="free_route_max_iter"):
         sprint_study.SprintStudySettings(free_route_max_iter=0)
+    with pytest.raises(ValueError, match="free_walk_max_iter"):
+        sprint_study.SprintStudySettings(free_walk_max_iter=0)
     with pytest.raises(ValueError, match="branch_change_max_iter"):
         sprint_study.SprintStudySettings(branch_change_max_iter=0)
 
