@@ -50,8 +50,9 @@ def cache_limit_bytes() -> int:
 def prune(folder: Path, limit_bytes: int, keep: Path | None = None) -> list[str]:
     """Delete the libraries of ``folder`` used longest ago (by modification time, which a load
     refreshes) until the rest fit in ``limit_bytes``; ``keep`` (the library just compiled) and a
-    library whose key another process holds (compiling or loading it) are skipped.  Returns the names deleted.  (A process that has loaded a
-    deleted library keeps it; one that looks for it again compiles it again.)"""
+    library whose key another process holds (compiling or loading it) are skipped.  Returns the
+    names deleted.  (A process that has loaded a deleted library keeps it; one that looks for it
+    again compiles it again.)"""
     libs = []
     for lib in folder.glob("*.so"):
         try:
