@@ -231,12 +231,9 @@ class SprintStudySettings:
             raise ValueError(f"active_state_anchors_rpm must be cadences > 0 rpm, got {self.active_state_anchors_rpm}.")
         if self.no_activation_from not in ("neighbour", "standard"):
             raise ValueError(f"no_activation_from must be 'neighbour' or 'standard', got {self.no_activation_from!r}.")
-        if not (isinstance(self.bound_max_iter, int) and self.bound_max_iter >= 1):
-            raise ValueError(f"bound_max_iter must be a whole number >= 1, got {self.bound_max_iter}.")
-        if not (isinstance(self.free_walk_max_iter, int) and self.free_walk_max_iter >= 1):
-            raise ValueError(f"free_walk_max_iter must be a whole number >= 1, got {self.free_walk_max_iter}.")
-        if not (isinstance(self.free_route_max_iter, int) and self.free_route_max_iter >= 1):
-            raise ValueError(f"free_route_max_iter must be a whole number >= 1, got {self.free_route_max_iter}.")
+        for name in ("bound_max_iter", "free_walk_max_iter", "free_route_max_iter"):
+            if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 1):
+                raise ValueError(f"{name} must be a whole number >= 1, got {getattr(self, name)}.")
         chain = self.chain_rebalance_tolerance_intervals
         if chain is not None and not (isinstance(chain, int) and chain >= 0):
             raise ValueError(f"chain_rebalance_tolerance_intervals must be a whole number >= 0 or None, got {chain}.")
