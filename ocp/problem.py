@@ -26,15 +26,20 @@ from .schemes import Collocation, scheme_from_name
 
 @dataclass(frozen=True)
 class Free:
-    """A free scalar (phase duration, start time) with bounds and an initial guess."""
+    """A free scalar (phase duration, start time) with bounds and an initial guess.  ``scale``: the
+    NLP variable is the value divided by it (a phase duration's default: its guess's magnitude, at
+    least 1e-3).  A scale of its own lets neighbouring problems (a continuation) keep one NLP."""
 
     lower: float
     upper: float
     guess: float | None = None
+    scale: float | None = None
 
     def __post_init__(self):
         if not self.lower <= self.upper:
             raise ValueError(f"Free: lower ({self.lower}) must not exceed upper ({self.upper}).")
+        if self.scale is not None and not self.scale > 0:
+            raise ValueError(f"Free: scale must be > 0, got {self.scale}.")
 
     @property
     def initial_guess(self):
@@ -162,7 +167,7 @@ class Phase:
         if not 0 <= lower <= upper:
             raise ValueError(f"phase '{self.name}': duration bounds must satisfy 0 <= lower <= upper, "
                              f"got {lower}, {upper}.")
-        self.duration_spec = Free(float(lower), float(upper), self.duration_spec.guess)
+        self.duration_spec = Free(float(lower), float(upper), self.duration_spec.guess, self.duration_spec.scale)
 
     # ---------------------------------------------------------------- declarations
     def _add(self, kind, name, size, lower, upper, scale, guess, initial=None, final=None):

@@ -1,17 +1,33 @@
 """How to solve: IPOPT through CasADi's nlpsol, exact Hessian and MUMPS by default."""
 from __future__ import annotations
 
+import hashlib
 import re
 import time
 
 import casadi as ca
 import numpy as np
 
-from .compiled import compiled
+from .compiled import compiled, remember
 from .compiled import enabled as compilation_enabled
 from .hessian import NodeAssembly
 from .solution import Solution
 from .transcription import Transcription
+
+
+# built NLP solvers by (settings, hash of the serialised MX NLP): problems of the same structure
+# (continuation steps whose changes are constants and bounds) share one, so only the first pays
+# the assembly and nlpsol (sprint walk step: ~2 s of build against 0.3-1 s of IPOPT)
+_built: dict = {}
+KEPT_BUILDS = 8
+stats = {"built": 0, "shared": 0}
+
+
+def structure_key(tr) -> str:
+    """Hash of an MX transcription's NLP (f and g of the variables and constants): equal for
+    transcriptions that differ only in bounds, guesses and constant values."""
+    f = ca.Function("nlp", [tr.w, tr.constants_mx], [tr.f, tr.g])
+    return hashlib.sha256(f.serialize().encode()).hexdigest()
 
 
 class IpoptSolver:
@@ -58,6 +74,14 @@ class IpoptSolver:
             if problem._transcription is None or problem._transcription.X is not getattr(ca, self.symbolic):
                 problem._transcription = Transcription(problem, self.symbolic)
             tr = problem._transcription
+            # (SX transcriptions are not shared: the sprint's are built once each, with their
+            # times as numbers, and serialising a large SX graph costs more than it could save)
+            shared = (self._key(), structure_key(tr)) if self.symbolic == "MX" else None
+            if shared in _built:
+                stats["shared"] += 1
+                tr.node_assembly, solver = _built[shared]
+                problem._nlp_cache = (tr, self._key(), solver, time.perf_counter() - t)
+                return problem._nlp_cache
             opts = {"expand": self.expand and self.symbolic == "MX", "print_time": False, "error_on_fail": False,
                     "ipopt": {"tol": self.tol, "max_iter": self.max_iter, "linear_solver": self.linear_solver,
                               "hessian_approximation": self.hessian, "print_level": self.print_level,
@@ -94,6 +118,9 @@ class IpoptSolver:
                     if self.hessian == "exact":
                         opts["hess_lag"] = assembly[0]
             solver = ca.nlpsol(name, "ipopt", nlp, opts)
+            stats["built"] += 1
+            if shared is not None:
+                remember(_built, shared, (getattr(tr, "node_assembly", None), solver), KEPT_BUILDS)
             problem._nlp_cache = (tr, self._key(), solver, time.perf_counter() - t)
         return problem._nlp_cache
 

@@ -437,14 +437,15 @@ class IsokineticSprint:
             u = hatze.drive_of_stim(np.clip(np.asarray(g, float), 0.0, 1.0))
         return ph.control("drive", 0.0, hatze.max_drive(), size=self.n, piecewise_constant=True, guess=u), True
 
-    def build_on_off(self, events, guess=None, intervals=None, layout=None, frozen=()):
+    def build_on_off(self, events, guess=None, intervals=None, layout=None, frozen=(), duration_scales=None):
         """``events``: list of (time [s], muscle index, +1 on / -1 off), sorted, within one period
         starting at the first event.  Phase k runs from event k to event k+1 (the last to the
         first + period) with the pattern that holds between them.  ``layout``: (durations [s],
         mesh intervals) per phase to guess and mesh them as a neighbour's optimum did (default:
         the event spacing, each phase widened to >= 1 % of the cycle, intervals in proportion).
         ``frozen``: indices of phases whose duration stays at its layout value (collapsed phases:
-        free, their zero-length bound leaves IPOPT a degenerate problem)."""
+        free, their zero-length bound leaves IPOPT a degenerate problem).  ``duration_scales``: [s]
+        per phase, of its NLP duration variable (default: its guess, at least 1e-3 s)."""
         P, n = self.period, self.n
         N = intervals or self.settings.intervals
         t0 = events[0][0]
@@ -460,16 +461,20 @@ class IsokineticSprint:
             counts = np.asarray(layout[1], int)
         total = 0
         phases = []
+        scales = [None] * len(patterns) if duration_scales is None else [float(v) for v in duration_scales]
         for k, (pat, d, cnt) in enumerate(zip(patterns, d_guess, counts)):
-            duration = Free(float(d), float(d), float(d)) if k in frozen else Free(0.0, P, float(d))
+            duration = (Free(float(d), float(d), float(d), scales[k]) if k in frozen
+                        else Free(0.0, P, float(d), scales[k]))
             ph = ocp.add_phase(duration, int(cnt), self.settings.scheme, name=f"p{k}")
             # the pattern a value of the phase, not part of its expressions: all phases (and all
             # cadences) share one node function
             total = total + ph.integral(self._declare(ph, ph.constant("stim", pat), guess))
             phases.append(ph)
-        ocp.constraint((sum(ph.duration for ph in phases) - P) / P)
+        # the period a constant, as the crank speed: walk steps of one layout then share one NLP
+        period = ocp.constant("period", P)
+        ocp.constraint((sum(ph.duration for ph in phases) - period) / period)
         ocp.periodic()
-        ocp.sprint_power = total / P
+        ocp.sprint_power = total / period
         ocp.maximize(ocp.sprint_power, scale=self.settings.power_scale_W)
         ocp.sprint_events = list(events)
         ocp.sprint_frozen = tuple(frozen)
@@ -1258,7 +1263,8 @@ class IsokineticSprint:
         # a collapsed phase keeps a tiny length (a zero-length phase has no time to interpolate in)
         durations = np.where(durations < 1e-7 * source.period, 1e-7 * source.period, durations)
         # the neighbour's own phase durations and mesh: its nodes land where these nodes are
-        ocp = self.build_on_off(events, layout=(durations * r, [mesh_factor * k for k in counts]), frozen=frozen)
+        ocp = self.build_on_off(events, layout=(durations * r, [mesh_factor * k for k in counts]), frozen=frozen,
+                                duration_scales=kept_duration_scales(source, durations * r))
         guess = _CycleGuess(source.solution, ocp.sprint_phase_guess, self.period, time_scale=r)
         degree = getattr(ocp.phases[0].scheme, "degree", None)
         if mesh_factor == 1 and isinstance(source, StoredOnOff) and degree:
@@ -1294,9 +1300,10 @@ class IsokineticSprint:
                 break
             k = top["phase"]
             # the optimum's own layout and nodes: only the collapsed phase changes its pattern, and
-            # it alone is free to open
+            # it alone is free to open (its duration scales too: the same NLP, only constants change)
             frozen = tuple(j for j in best.ocp.sprint_frozen if j != k)
-            ocp = self.build_on_off(best.swapped_events(k), layout=best.phase_layout(), frozen=frozen)
+            ocp = self.build_on_off(best.swapped_events(k), layout=best.phase_layout(), frozen=frozen,
+                                    duration_scales=duration_scales_of(best.ocp))
             guess = _CycleGuess(best.solution, ocp.sprint_phase_guess, self.period)
             trial = self._solve("on_off", ocp, guess=guess, solver=self.seeded_solver)
             history.append(dict(trial.summary(), order_update=f"exchanged {' / '.join(top['switches'])}",
@@ -1914,6 +1921,33 @@ class _StoredPhaseNodes:
         return self._window.interpolate(name, times)
 
 
+def kept_duration_scales(source, durations):
+    """Scales [s] of the phase durations of a problem continued from ``source`` with guesses
+    ``durations`` [s]: the source's own where within a factor 8 of the guess (walk steps then share
+    one NLP: :mod:`ocp.solver` reuses a built solver of the same structure), else the guess (at
+    least 1e-3 s, the default).  None if the source has none on record.  (The short phases move
+    most: on the standard walk 120 -> 140 rpm one went 0.0037 -> 0.0078 s, another 0.0078 -> 0.0017 s
+    in 5 rpm steps.)"""
+    kept = getattr(source, "duration_scales", None)
+    if kept is None or len(kept) != len(durations):
+        return None
+    fresh = np.maximum(np.abs(np.asarray(durations, float)), 1e-3)
+    kept = np.asarray(kept, float)
+    return np.where((fresh <= 8 * kept) & (fresh >= kept / 8), kept, fresh).tolist()
+
+
+def duration_scales_of(ocp):
+    """Scales [s] of the NLP phase durations of on/off problem ``ocp`` (as the transcription takes
+    them), or None if a phase's duration is not free."""
+    out = []
+    for ph in ocp.phases:
+        d = ph.duration_spec
+        if not isinstance(d, Free):
+            return None
+        out.append(float(d.scale) if d.scale is not None else max(abs(d.initial_guess), 1e-3))
+    return out
+
+
 class StoredOnOff:
     """An on/off optimum as JSON-able data (what a sweep point hands its neighbours, which run in
     other processes): cadence, the solved events in their order, and every variable at its own
@@ -1923,8 +1957,10 @@ class StoredOnOff:
     SprintSolution that ``solve_on_off_continued`` reads."""
 
     def __init__(self, cadence_rpm, events, durations, intervals, times, values, multipliers=None,
-                 formulation="phases", parameters=None):
+                 formulation="phases", parameters=None, duration_scales=None):
         self.cadence_rpm = float(cadence_rpm)
+        # [s] of the NLP's phase durations in the solve that found it (kept_duration_scales)
+        self.duration_scales = None if duration_scales is None else [float(v) for v in duration_scales]
         self.formulation = formulation  # "phases" (build_on_off) or "smooth" (build_smooth_on_off)
         self.multipliers = None if multipliers is None else tuple(np.asarray(m, float) for m in multipliers)
         self.period = 60.0 / self.cadence_rpm
@@ -1973,13 +2009,16 @@ class StoredOnOff:
         values = {k: np.hstack(v).tolist() for k, v in values.items()}
         return cls(on_off.cadence_rpm, on_off.solved_events(), *on_off.phase_layout(), times, values,
                    on_off.multipliers, "smooth" if on_off.kind == SMOOTH else "phases",
-                   {k: np.asarray(v).tolist() for k, v in on_off.solution.parameters.items()})
+                   {k: np.asarray(v).tolist() for k, v in on_off.solution.parameters.items()},
+                   duration_scales_of(on_off.ocp) if on_off.kind != SMOOTH else None)
 
     def to_dict(self):
         d = {"cadence_rpm": self.cadence_rpm, "events": self.events, "durations_s": self.durations,
              "intervals": self.intervals, "times": self.solution.times, "values": self.solution.values}
         if self.multipliers is not None:
             d["multipliers"] = [np.asarray(m).tolist() for m in self.multipliers]
+        if self.duration_scales is not None:
+            d["duration_scales_s"] = self.duration_scales
         if self.formulation != "phases":
             d["formulation"] = self.formulation
             d["parameters"] = {k: np.asarray(v).tolist() for k, v in self.solution.parameters.items()}
@@ -1988,7 +2027,8 @@ class StoredOnOff:
     @classmethod
     def from_dict(cls, d):
         return cls(d["cadence_rpm"], d["events"], d["durations_s"], d["intervals"], d["times"], d["values"],
-                   d.get("multipliers"), d.get("formulation", "phases"), d.get("parameters"))
+                   d.get("multipliers"), d.get("formulation", "phases"), d.get("parameters"),
+                   d.get("duration_scales_s"))
 
 
 class _SampledCycle:
