@@ -46,7 +46,7 @@ class IpoptSolver:
 
     def __init__(self, tol=1e-8, max_iter=3000, linear_solver="mumps", hessian="exact",
                  print_level=0, expand=False, mu_strategy="adaptive", symbolic="MX", options=None, warm_start=False,
-                 assembled=True, compiled=False):
+                 assembled=True, compiled=False, share=None):
         if hessian not in ("exact", "limited-memory"):
             raise ValueError("hessian must be 'exact' or 'limited-memory'.")
         # the constraint Jacobian and exact Hessian assembled node by node (ocp.hessian) where that
@@ -55,6 +55,10 @@ class IpoptSolver:
         # the assembly's node functions compiled to C (ocp.compiled; 10x faster to evaluate, cached
         # on disk, compiled once per model); off or failing: evaluated by CasADi
         self.compiled = bool(compiled)
+        # built solvers shared between problems of one structure (structure_key): None, MX
+        # transcriptions only; True, SX too (hashing an SX sprint NLP costs ~1.4 s against a ~6 s
+        # build: worth it where one structure recurs, e.g. the steps of a homotopy in a constant)
+        self.share = share
         self.tol, self.max_iter, self.linear_solver = tol, max_iter, linear_solver
         self.hessian, self.print_level, self.expand = hessian, print_level, expand
         self.symbolic = symbolic
@@ -74,9 +78,8 @@ class IpoptSolver:
             if problem._transcription is None or problem._transcription.X is not getattr(ca, self.symbolic):
                 problem._transcription = Transcription(problem, self.symbolic)
             tr = problem._transcription
-            # (SX transcriptions are not shared: the sprint's are built once each, with their
-            # times as numbers, and serialising a large SX graph costs more than it could save)
-            shared = (self._key(), structure_key(tr)) if self.symbolic == "MX" else None
+            sharing = self.symbolic == "MX" if self.share is None else bool(self.share)
+            shared = (self._key(), structure_key(tr)) if sharing else None
             if shared in _built:
                 stats["shared"] += 1
                 tr.node_assembly, solver = _built[shared]

@@ -251,6 +251,11 @@ class IsokineticSprint:
                                                                 **steps, **soc}))
         self.warm_free_solver = IpoptSolver(symbolic="SX", warm_start=True, assembled=fast, compiled=comp,
                                             **dict(seeded, options={**seeded["options"], **warm}))
+        # smooth on/off: the steps of the Hatze-rate homotopy (m a constant) are one NLP, built
+        # once (SX builds 5.7-6.7 s at 120 rpm, its structure key 1.3-1.5 s)
+        self.smooth_solver = IpoptSolver(symbolic="SX", assembled=fast, compiled=comp, share=True, **seeded)
+        self.smooth_warm_solver = IpoptSolver(symbolic="SX", warm_start=True, assembled=fast, compiled=comp, share=True,
+                                              **dict(seeded, options={**seeded["options"], **warm}))
         # STIM acting on q directly (q jumps to q0 at a switch-off): both force-velocity tails linear
         self.linear_tails = s.linear_tails
         self._functions = self._build_functions()
@@ -529,9 +534,9 @@ class IsokineticSprint:
         if is_smooth(source) and guess is not None:
             guess.parameters = {k: np.asarray(v, float) for k, v in source.solution.parameters.items()}
         lam = source.multipliers if is_smooth(source) and not simulate else None
-        if lam is not None and self.warm_free_solver.accepts(ocp, lam):
-            return self._solve(SMOOTH, ocp, guess=guess, solver=self.warm_free_solver, multipliers=lam)
-        return self._solve(SMOOTH, ocp, guess=guess, solver=self.seeded_free_solver)
+        if lam is not None and self.smooth_warm_solver.accepts(ocp, lam):
+            return self._solve(SMOOTH, ocp, guess=guess, solver=self.smooth_warm_solver, multipliers=lam)
+        return self._solve(SMOOTH, ocp, guess=guess, solver=self.smooth_solver)
 
     def solve_on_off_from_smooth(self, smooth, durations_held_first=False):
         """On/off with phases (hard switches, exact) seeded by a smooth on/off optimum of this model

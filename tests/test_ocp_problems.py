@@ -54,6 +54,51 @@ def min_time_free_control(intervals):
     return ocp
 
 
+def _rest_to_rest_in(u_max, duration_guess, scale=None):
+    """Minimum effort 0 -> 1 at rest with a free duration in [1, 3] s and a time cost, |u| <= a
+    constant ``u_max``: the same NLP structure for every u_max and duration guess, given the
+    duration's scale."""
+    ocp = OptimalControlProblem("shared")
+    ph = ocp.add_phase(Free(1.0, 3.0, duration_guess, scale), 10, "radau3")
+    x = ph.state("x", initial=0.0, final=1.0)
+    v = ph.state("v", initial=0.0, final=0.0)
+    u = ph.control("u", -10, 10)
+    ph.dynamics({x: v, v: u})
+    ph.path_constraint(u / ocp.constant("u_max", u_max), lower=-1.0, upper=1.0)
+    ocp.minimize(ph.integral(u ** 2) + 0.5 * ph.duration)
+    return ocp
+
+
+def test_problems_of_one_structure_share_a_built_solver_and_solve_as_if_built_apart():
+    """Two problems whose NLPs differ only in a constant and a guess (a continuation step) share one
+    built IPOPT instance (ocp.solver's structure key); each solves as a solver built for it alone
+    does.  A problem of another structure (another duration scale: a number inside the NLP) is
+    built anew."""
+    import ocp.solver as solver_module
+
+    solver = IpoptSolver()
+    # (the first problem of a structure in a process serialises its objective otherwise, for reasons
+    # not found: it is built apart, and sharing starts from the second)
+    solver.solve(_rest_to_rest_in(3.0, 1.5, scale=2.0))
+    first = solver.solve(_rest_to_rest_in(4.0, 2.0, scale=2.0))
+    before = dict(solver_module.stats)
+    ocp2 = _rest_to_rest_in(0.5, 1.2, scale=2.0)  # unconstrained |u| reaches 0.71
+    second = solver.solve(ocp2)
+    assert solver_module.stats["shared"] == before["shared"] + 1
+    assert solver_module.stats["built"] == before["built"]
+    other = _rest_to_rest_in(0.5, 1.2)  # its scale is its guess, 1.2
+    apart = solver.solve(other)
+    assert solver_module.stats["built"] == before["built"] + 1
+    assert ocp2._nlp_cache[2] is not other._nlp_cache[2]
+    assert first.success and second.success and apart.success
+    # the tighter control bound costs more effort: the shared solver did solve the new constants
+    assert second.objective > first.objective + 1e-3
+    assert second.objective == pytest.approx(apart.objective, rel=1e-7)
+    assert second.durations[0] == pytest.approx(apart.durations[0], rel=1e-6)
+    with pytest.raises(ValueError, match="scale must be > 0"):
+        Free(0.0, 1.0, 0.5, scale=0.0)
+
+
 def test_a_duration_bounded_again_is_solved_in_its_new_bounds_by_the_same_nlp():
     """Phase.bound_duration after a solve: the same transcription and IPOPT instance (no build) solve
     within the new bounds, and the old bounds solve as before.  Minimum time 0 -> 1 at rest with

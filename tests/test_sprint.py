@@ -62,16 +62,22 @@ def test_energy_bookkeeping_closes(solved):
 
 
 def test_collapsed_phases_price_their_switches(solved):
-    """No collapsed phase of the optimum gains power by opening as it is (it sits at its zero-length
-    bound: KKT); exchanging its two switches keeps every phase in its place (event j still starts
-    phase j) and changes the pattern of that phase only.  The order update was priced first."""
+    """No free collapsed phase of the optimum gains power by opening as it is (it sits at its
+    zero-length bound: KKT); a phase held at its collapsed length (frozen: no bound multiplier to
+    balance it) gains a negligible amount.  Exchanging its two switches keeps every phase in its
+    place (event j still starts phase j) and changes the pattern of that phase only.  The order
+    update was priced first."""
     prob, res = solved
     on = res["on_off"]
     sens = on.switch_sensitivities()
     assert sens, "the 120 rpm optimum has coincident switches"
     angles = on.on_off_angles()
     for s in sens:
-        assert s["open_W_per_deg"] < 1e-3, s
+        spec = on.ocp.phases[s["phase"]].duration_spec
+        if spec.lower < spec.upper:
+            assert s["open_W_per_deg"] < 1e-3, s
+        else:  # (0.002 W/deg at 120 rpm, 1.5e-6 of the power)
+            assert s["open_W_per_deg"] < 1e-5 * on.mean_power_legs, s
         muscle, which = s["switches"][0].split()
         assert s["crank_deg"] == pytest.approx(angles[muscle][0 if which == "on" else 1], abs=1e-9)
         k = s["phase"]
@@ -487,6 +493,46 @@ def test_on_off_continues_to_a_neighbouring_cadence(solved):
     assert bound.success and sol.mean_power <= bound.mean_power * (1 + 1e-6)
 
 
+def test_walk_steps_share_one_nlp_and_reach_what_a_fresh_build_reaches(solved):
+    """Along a walk the phase durations keep their scales (within a factor 8 of the new guess) and
+    the period is a constant, so the second 5 rpm step solves the first step's NLP again with other
+    constants (no build); its optimum is the one a problem built apart (each duration scaled by its
+    own guess) reaches from the same seed."""
+    import ocp.solver as solver_module
+    from problems.sprint import IsokineticSprint, StoredOnOff, continue_on_off, duration_scales_of
+
+    seed = StoredOnOff.of(solved[1]["on_off"])
+    p125, first, _ = continue_on_off(SprintSettings(cadence_rpm=125.0, max_iter=400), seed, update_order=False)
+    assert first.success, first.status
+    before = dict(solver_module.stats)
+    p130, walked, steps = continue_on_off(SprintSettings(cadence_rpm=130.0, max_iter=400), first, update_order=False)
+    assert walked.success, walked.status
+    assert solver_module.stats["shared"] >= before["shared"] + 1
+    assert solver_module.stats["built"] == before["built"]
+    assert duration_scales_of(walked.ocp) == duration_scales_of(first.ocp)
+    alone = StoredOnOff.of(first)
+    alone.duration_scales = None  # as a seed stored before the scales were: each scaled by its guess
+    fresh = IsokineticSprint(SprintSettings(cadence_rpm=130.0, max_iter=400)).solve_on_off_continued(alone,
+                                                                                                       update_order=False)
+    assert fresh.success, fresh.status
+    assert duration_scales_of(fresh.ocp) != duration_scales_of(walked.ocp)
+    assert walked.mean_power == pytest.approx(fresh.mean_power, rel=1e-6)
+
+
+def test_kept_duration_scales_stay_within_a_factor_eight_of_the_guess():
+    from problems.sprint import kept_duration_scales
+
+    class Source:
+        duration_scales = [0.01, 0.01, 0.001, 0.05]
+
+    got = kept_duration_scales(Source(), [0.079, 0.0012, 1e-7, 0.5])
+    # 7.9x and 1/8.3x: kept and not; at the 1e-3 s floor kept; 10x off: its own guess
+    assert got == pytest.approx([0.01, 0.0012, 0.001, 0.5])
+    assert kept_duration_scales(Source(), [0.01, 0.01]) is None  # another number of phases
+    Source.duration_scales = None
+    assert kept_duration_scales(Source(), [0.01] * 4) is None
+
+
 def test_free_stim_walks_in_cadence_from_an_on_off_point(solved):
     """Free STIM seeded by the 120 rpm on/off optimum (its pattern and states, stretched) converges
     at 125 rpm in one step, and its own optimum seeds the way back to 120 rpm, which ends at the
@@ -728,6 +774,9 @@ def test_stored_seed_carries_the_multipliers(solved):
     back = StoredOnOff.from_dict(json.loads(json.dumps(StoredOnOff.of(on_off).to_dict())))
     for a, b in zip(back.multipliers, on_off.multipliers):
         np.testing.assert_array_equal(a, b)
+    from problems.sprint import duration_scales_of
+
+    assert back.duration_scales == duration_scales_of(on_off.ocp) and len(back.duration_scales) == len(back.durations)
 
 
 @pytest.fixture(scope="module")
