@@ -260,6 +260,7 @@ class IsokineticSprint:
         self.linear_tails = s.linear_tails
         self._functions = self._build_functions()
         self._forward = None  # _forward_functions
+        self._cvodes_arcs = {}  # _cvodes_arc, by the number of sensitivity states
 
     # ------------------------------------------------------------------ model as CasADi Functions
     def _leg_terms(self, t, phi, w, lce_rel, smooth, reserve=0.0, omega=None):
@@ -808,12 +809,49 @@ class IsokineticSprint:
             work += y[-1]
         return x, work
 
-    def integrate_exact_sensitivity(self, x0, segments, scale, rtol=1e-8, atol=1e-9, sensitivity_atol=1e-2):
+    def _cvodes_arc(self, d):
+        """CasADi's CVODES over one segment of constant STIM, time scaled to [0, 1]: state (x, S),
+        S the d x d scaled sensitivity of the variational equations (as in
+        :meth:`integrate_exact_sensitivity`); parameters (t_start, duration, STIM, crank speed,
+        scale); the crank work as its quadrature."""
+        if d not in self._cvodes_arcs:
+            F, Jf = self._functions["forward"], self._functions["forward_jac"]
+            nx, n = F.size1_in(1), F.size1_in(2)
+            x, S, tau = ca.SX.sym("x", nx), ca.SX.sym("S", d, d), ca.SX.sym("tau")
+            p = ca.SX.sym("p", 2 + n + 1 + d)
+            a, h, u, om, sc = p[0], p[1], p[2:2 + n], p[2 + n], p[3 + n:]
+            xdot, power = F(a + h * tau, x, u, om)
+            G = Jf(a + h * tau, x, u, om)[:d, :d] * (ca.repmat(sc.T, d, 1) / ca.repmat(sc, 1, d))
+            dae = {"x": ca.vertcat(x, ca.vec(S)), "p": p, "t": tau, "ode": ca.vertcat(h * xdot, ca.vec(h * (G @ S))),
+                   "quad": h * power}
+            self._cvodes_arcs[d] = ca.integrator("exact_arc", "cvodes", dae, 0.0, 1.0,
+                                                 {"abstol": 1e-10, "reltol": 1e-9, "max_num_steps": 200000})
+        return self._cvodes_arcs[d]
+
+    def integrate_exact_sensitivity(self, x0, segments, scale, rtol=1e-8, atol=1e-9, sensitivity_atol=1e-2,
+                                    integrator="radau"):
         """:meth:`integrate_exact` with the sensitivity of the final state to the first ``len(scale)``
         components of x0 (the states: all of them, or without gamma/c where STIM acts on q, whose
         derivative is zero), by the variational equations integrated alongside, in units of ``scale``
         (D^-1 dx(end)/dx0 D, D = diag(scale), so that its entries are of order one for the error
-        control).  Returns (final state, that sensitivity, crank work [J, one leg])."""
+        control).  Returns (final state, that sensitivity, crank work [J, one leg]).
+        ``integrator``: "radau" (scipy) or "cvodes" (SUNDIALS through CasADi, rtol 1e-9, atol 1e-10
+        on every component: with 1e-8 / 1e-9 the orbits' Newton defects stalled at 3-6e-7, near
+        their 1e-6 tolerance; now 2e-8, Radau's 8e-8)."""
+        if integrator == "cvodes":
+            d = len(scale)
+            arc = self._cvodes_arc(d)
+            x, S, work = np.asarray(x0, float), np.eye(d), 0.0
+            nx = x.size
+            for a, b, u in segments:
+                out = arc(x0=np.concatenate([x, S.ravel(order="F")]),
+                          p=np.concatenate([[a, b - a], u, [self.omega], scale]))
+                y = np.asarray(out["xf"]).ravel()
+                x, S = y[:nx], y[nx:].reshape(d, d, order="F")
+                work += float(out["qf"])
+            return x, S, work
+        if integrator != "radau":
+            raise ValueError(f"integrator must be 'radau' or 'cvodes', got {integrator!r}.")
         _, J, FJ = self._forward_functions()
         om = [self.omega]
         nx, d = len(x0), len(scale)
@@ -2365,7 +2403,7 @@ class SprintSolution:
         scale = np.concatenate([[1.0, 10.0], prob.model.muscles.optimal_fiber_length, np.ones(len(x0) - 2 - prob.n)])
         return dim, scale[:dim]
 
-    def periodic_orbit(self, arcs=12, tolerance=1e-6, max_newton=8):
+    def periodic_orbit(self, arcs=12, tolerance=1e-6, max_newton=8, integrator="cvodes"):
         """The exact model's periodic orbit under this optimum's STIM (hard switches), found by
         multiple shooting with scipy Radau: the cycle cut into ``arcs`` arcs of equal time, each
         arc's start state solved by Newton's method (sensitivities from the variational equations)
@@ -2376,7 +2414,10 @@ class SprintSolution:
         cycle, +0.72 % on the orbit the exact model settles to), so this orbit's mean power is the
         exact model's for this STIM.  Returns a :class:`PeriodicOrbit` with the orbit's Floquet
         multipliers (from the last pass's sensitivities); ``converged`` False if ``max_newton``
-        steps did not reach ``tolerance``."""
+        steps did not reach ``tolerance``.  ``integrator``: of the arcs and their sensitivities,
+        :meth:`IsokineticSprint.integrate_exact_sensitivity`'s (CVODES by default: the orbits of the
+        model without activation dynamics at 150 and 180 rpm in 16.0 and 14.7 s against 23.2 and
+        20.1 s with Radau, the same Newton steps, power equal to 6e-8)."""
         if self.kind == SMOOTH:
             raise ValueError("periodic_orbit needs phases; this is a smooth on/off solution.")
         t0 = time.perf_counter()
@@ -2393,7 +2434,8 @@ class SprintSolution:
         for step in range(max_newton + 1):
             ends, sens, work = [], [], 0.0
             for k in range(arcs):
-                x, S, w = prob.integrate_exact_sensitivity(np.concatenate([X[k] * scale, tail]), pieces[k], scale)
+                x, S, w = prob.integrate_exact_sensitivity(np.concatenate([X[k] * scale, tail]), pieces[k], scale,
+                                                           integrator=integrator)
                 ends.append(x[:dim] / scale)
                 sens.append(S)
                 work += w

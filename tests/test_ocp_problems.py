@@ -77,8 +77,9 @@ def test_problems_of_one_structure_share_a_built_solver_and_solve_as_if_built_ap
     import ocp.solver as solver_module
 
     solver = IpoptSolver()
-    # (the first problem of a structure in a process serialises its objective otherwise, for reasons
-    # not found: it is built apart, and sharing starts from the second)
+    # (the first problem of a structure in a process is built apart: the node Function all later
+    # ones share was made from its symbols, so its objective's constant symbol is that Function's
+    # own node and serialises once, a later problem's is another node of the same name)
     solver.solve(_rest_to_rest_in(3.0, 1.5, scale=2.0))
     first = solver.solve(_rest_to_rest_in(4.0, 2.0, scale=2.0))
     before = dict(solver_module.stats)

@@ -134,15 +134,14 @@ def test_the_optimal_cycle_is_stable_and_reproduced_phase_by_phase(solved):
 
 def test_the_variational_sensitivity_is_the_derivative_of_the_exact_simulation(solved):
     """integrate_exact_sensitivity's scaled sensitivity over the optimum's first phase equals the
-    forward differences of integrate_exact, and its state and work are integrate_exact's."""
+    central differences of integrate_exact (scipy Radau), and its state and work are
+    integrate_exact's, with either integrator (scipy Radau; CVODES, which the periodic orbits use)."""
     prob, res = solved
     on_off = res["on_off"]
     _, segs = on_off._stim_segments()[0]
     x0 = on_off.state_at(segs[0][0])
     dim, scale = on_off._state_scale(x0)
-    x, S, work = prob.integrate_exact_sensitivity(x0, segs, scale)
     x_plain, work_plain = prob.integrate_exact(x0, segs)
-    assert np.allclose(x, x_plain, rtol=1e-6, atol=1e-8) and work == pytest.approx(work_plain, rel=1e-6)
     fd = np.zeros((dim, dim))
     for j in range(dim):
         h = 1e-5 * scale[j]
@@ -150,7 +149,13 @@ def test_the_variational_sensitivity_is_the_derivative_of_the_exact_simulation(s
         dx[j] = h
         fd[:, j] = (prob.integrate_exact(x0 + dx, segs)[0][:dim] - prob.integrate_exact(x0 - dx, segs)[0][:dim]) \
             / (2 * h) * scale[j] / scale
-    assert np.abs(S - fd).max() <= 1e-3 * max(1.0, np.abs(fd).max())
+    for integrator in ("radau", "cvodes"):
+        x, S, work = prob.integrate_exact_sensitivity(x0, segs, scale, integrator=integrator)
+        assert np.allclose(x, x_plain, rtol=1e-6, atol=1e-8), integrator
+        assert work == pytest.approx(work_plain, rel=1e-6), integrator
+        assert np.abs(S - fd).max() <= 1e-3 * max(1.0, np.abs(fd).max()), integrator
+    with pytest.raises(ValueError, match="integrator must be"):
+        prob.integrate_exact_sensitivity(x0, segs, scale, integrator="rk4")
 
 
 def test_the_upper_branch_without_activation_dynamics_is_open_loop_unstable():
@@ -176,6 +181,9 @@ def test_the_upper_branch_without_activation_dynamics_is_open_loop_unstable():
     orbit = sol.periodic_orbit()
     assert orbit.converged and orbit.largest_defect <= 1e-6 and 1 <= orbit.newton_steps <= 5
     assert orbit.mean_power == pytest.approx(sol.mean_power, rel=5e-3)
+    by_radau = sol.periodic_orbit(integrator="radau")  # (CVODES by default: the same orbit)
+    assert by_radau.converged and by_radau.mean_power == pytest.approx(orbit.mean_power, rel=1e-6)
+    assert abs(by_radau.multipliers[0]) == pytest.approx(abs(orbit.multipliers[0]), rel=1e-3)
     assert orbit.state_difference_rms < 0.02  # (scaled: l_CE in l_opt, foot angle in rad)
     assert orbit.multipliers.size == 2 + 8 and np.abs(orbit.multipliers[0]) > 1.0
     assert np.all(np.diff(np.abs(orbit.multipliers)) <= 1e-12)
