@@ -42,6 +42,11 @@ class Free:
             raise ValueError(f"Free: scale must be > 0, got {self.scale}.")
 
     @property
+    def variable_scale(self):
+        """What the NLP variable is scaled by: ``scale``, else the guess's magnitude, at least 1e-3."""
+        return float(self.scale) if self.scale is not None else max(abs(self.initial_guess), 1e-3)
+
+    @property
     def initial_guess(self):
         if self.guess is not None:
             return self.guess

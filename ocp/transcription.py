@@ -243,7 +243,7 @@ class Transcription:
             # (the bounds as they are at each solve: Phase.bound_duration)
             T, self.blocks[("T", ph.index)] = self._new_block(
                 f"T_{ph.name}", 1, 1, lambda ph=ph: (ph.duration_spec.lower, ph.duration_spec.upper),
-                d.scale if d.scale is not None else max(abs(d.initial_guess), 1e-3))
+                d.variable_scale)
         else:
             T = self.X(ph.duration_spec)
         X, U, Z = {}, {}, {}

@@ -1974,7 +1974,7 @@ def kept_duration_scales(source, durations):
     kept = getattr(source, "duration_scales", None)
     if kept is None or len(kept) != len(durations):
         return None
-    fresh = np.maximum(np.abs(np.asarray(durations, float)), 1e-3)
+    fresh = np.array([Free(0.0, np.inf, float(d)).variable_scale for d in durations])  # the default
     kept = np.asarray(kept, float)
     return np.where((fresh <= 8 * kept) & (fresh >= kept / 8), kept, fresh).tolist()
 
@@ -1987,7 +1987,7 @@ def duration_scales_of(ocp):
         d = ph.duration_spec
         if not isinstance(d, Free):
             return None
-        out.append(float(d.scale) if d.scale is not None else max(abs(d.initial_guess), 1e-3))
+        out.append(d.variable_scale)
     return out
 
 
@@ -2405,7 +2405,7 @@ class SprintSolution:
 
     def periodic_orbit(self, arcs=12, tolerance=1e-6, max_newton=8, integrator="cvodes"):
         """The exact model's periodic orbit under this optimum's STIM (hard switches), found by
-        multiple shooting with scipy Radau: the cycle cut into ``arcs`` arcs of equal time, each
+        multiple shooting: the cycle cut into ``arcs`` arcs of equal time, each
         arc's start state solved by Newton's method (sensitivities from the variational equations)
         from the collocation's states until every arc ends within ``tolerance`` (scaled:
         :meth:`_state_scale`) of the next arc's start.  Where the orbit is open-loop unstable, one
