@@ -23,10 +23,10 @@ KEPT_BUILDS = 8
 stats = {"built": 0, "shared": 0}
 
 
-def structure_key(tr) -> str:
-    """Hash of an MX transcription's NLP (f and g of the variables and constants): equal for
-    transcriptions that differ only in bounds, guesses and constant values."""
-    f = ca.Function("nlp", [tr.w, tr.constants_mx], [tr.f, tr.g])
+def structure_key(nlp) -> str:
+    """Hash of a transcription's NLP (its ``nlp`` dict: f and g of the variables x and constants p):
+    equal for transcriptions that differ only in bounds, guesses and constant values."""
+    f = ca.Function("nlp", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]])
     return hashlib.sha256(f.serialize().encode()).hexdigest()
 
 
@@ -79,7 +79,7 @@ class IpoptSolver:
                 problem._transcription = Transcription(problem, self.symbolic)
             tr = problem._transcription
             sharing = self.symbolic == "MX" if self.share is None else bool(self.share)
-            shared = (self._key(), structure_key(tr)) if sharing else None
+            shared = (self._key(), structure_key(tr.nlp)) if sharing else None
             if shared in _built:
                 stats["shared"] += 1
                 tr.node_assembly, solver = _built[shared]

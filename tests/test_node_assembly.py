@@ -5,6 +5,7 @@ import pytest
 
 from ocp import Free, IpoptSolver, OptimalControlProblem
 from ocp.hessian import NodeAssembly
+from ocp.solver import structure_key
 from ocp.transcription import Transcription
 
 
@@ -324,10 +325,6 @@ def test_a_compiled_solve_reaches_the_uncompiled_optimum_through_a_compiled_copy
     # IPOPT's f and g came from the copy with compiled node functions, its derivatives from the assembly
     tr = a._transcription
     assert tr.node_assembly[3] is not tr.nlp
-
-    def code(nlp):  # what an NLP dict computes (ocp.solver's structure key of its f and g)
-        return ca.Function("nlp", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]]).serialize()
-
     # uncompiled: IPOPT's f and g are the plain transcription's (of b, or of a problem of the same
     # structure solved before in this process, whose built solver b shares)
-    assert code(b._transcription.node_assembly[3]) == code(b._transcription.nlp)
+    assert structure_key(b._transcription.node_assembly[3]) == structure_key(b._transcription.nlp)
