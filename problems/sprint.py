@@ -26,7 +26,7 @@ from dataclasses import dataclass, replace
 
 import casadi as ca
 import numpy as np
-from scipy import sparse
+from scipy import linalg, sparse
 from scipy.integrate import solve_ivp
 
 from ocp import Free, IpoptSolver, OptimalControlProblem
@@ -814,6 +814,14 @@ class IsokineticSprint:
         S the d x d scaled sensitivity of the variational equations (as in
         :meth:`integrate_exact_sensitivity`); parameters (t_start, duration, STIM, crank speed,
         scale); the crank work as its quadrature."""
+        if d not in self._cvodes_arcs and d == 0:  # the state alone (no sensitivity)
+            F = self._functions["forward"]
+            nx, n = F.size1_in(1), F.size1_in(2)
+            x, tau, p = ca.SX.sym("x", nx), ca.SX.sym("tau"), ca.SX.sym("p", 2 + n + 1)
+            xdot, power = F(p[0] + p[1] * tau, x, p[2:2 + n], p[2 + n])
+            self._cvodes_arcs[0] = ca.integrator("exact_arc_state", "cvodes",
+                                                 {"x": x, "p": p, "t": tau, "ode": p[1] * xdot, "quad": p[1] * power},
+                                                 0.0, 1.0, {"abstol": 1e-10, "reltol": 1e-9, "max_num_steps": 200000})
         if d not in self._cvodes_arcs:
             F, Jf = self._functions["forward"], self._functions["forward_jac"]
             nx, n = F.size1_in(1), F.size1_in(2)
@@ -827,6 +835,21 @@ class IsokineticSprint:
             self._cvodes_arcs[d] = ca.integrator("exact_arc", "cvodes", dae, 0.0, 1.0,
                                                  {"abstol": 1e-10, "reltol": 1e-9, "max_num_steps": 200000})
         return self._cvodes_arcs[d]
+
+    def integrate_exact_arc(self, x0, segments, integrator="radau"):
+        """(final state, crank work [J, one leg]) over (t_start, t_end, STIM) segments, as
+        :meth:`integrate_exact_sensitivity` integrates them but without the sensitivity (CVODES:
+        one cycle ~8x cheaper)."""
+        if integrator == "cvodes":
+            arc, x, work = self._cvodes_arc(0), np.asarray(x0, float), 0.0
+            for a, b, u in segments:
+                out = arc(x0=x, p=np.concatenate([[a, b - a], u, [self.omega]]))
+                x = np.asarray(out["xf"]).ravel()
+                work += float(out["qf"])
+            return x, work
+        if integrator != "radau":
+            raise ValueError(f"integrator must be 'radau' or 'cvodes', got {integrator!r}.")
+        return self.integrate_exact(x0, segments)
 
     def integrate_exact_sensitivity(self, x0, segments, scale, rtol=1e-8, atol=1e-9, sensitivity_atol=1e-2,
                                     integrator="radau"):
@@ -2403,7 +2426,7 @@ class SprintSolution:
         scale = np.concatenate([[1.0, 10.0], prob.model.muscles.optimal_fiber_length, np.ones(len(x0) - 2 - prob.n)])
         return dim, scale[:dim]
 
-    def periodic_orbit(self, arcs=12, tolerance=1e-6, max_newton=8, integrator="cvodes"):
+    def periodic_orbit(self, arcs=12, tolerance=1e-6, max_newton=8, integrator="cvodes", chord_contraction=0.25):
         """The exact model's periodic orbit under this optimum's STIM (hard switches), found by
         multiple shooting: the cycle cut into ``arcs`` arcs of equal time, each
         arc's start state solved by Newton's method (sensitivities from the variational equations)
@@ -2413,8 +2436,10 @@ class SprintSolution:
         stable, one cycle still carries the collocation's start (standard 60 rpm: +0.02 % one
         cycle, +0.72 % on the orbit the exact model settles to), so this orbit's mean power is the
         exact model's for this STIM.  Returns a :class:`PeriodicOrbit` with the orbit's Floquet
-        multipliers (from the last pass's sensitivities); ``converged`` False if ``max_newton``
-        steps did not reach ``tolerance``.  ``integrator``: of the arcs and their sensitivities,
+        multipliers (from sensitivities at the orbit found); ``converged`` False if ``max_newton``
+        steps did not reach ``tolerance``.  The steps are chord steps (the last sensitivities
+        kept, the arcs integrated without them) while each cuts the largest defect by
+        ``chord_contraction``, else Newton steps (no-act 200 rpm: 10.4 s with Newton steps only).  ``integrator``: of the arcs and their sensitivities,
         :meth:`IsokineticSprint.integrate_exact_sensitivity`'s (CVODES by default: the orbits of the
         model without activation dynamics at 150 and 180 rpm in 16.0 and 14.7 s against 23.2 and
         20.1 s with Radau, the same Newton steps, power equal to 6e-8)."""
@@ -2431,25 +2456,52 @@ class SprintSolution:
         collocation = np.array([x[:dim] / scale for x in starts])
         X = collocation.copy()  # scaled arc start states
         tail = starts[0][dim:]
-        for step in range(max_newton + 1):
+
+        def shoot(X, sensitivities):  # (arc defects, arc sensitivities or None, crank work [J])
             ends, sens, work = [], [], 0.0
             for k in range(arcs):
-                x, S, w = prob.integrate_exact_sensitivity(np.concatenate([X[k] * scale, tail]), pieces[k], scale,
-                                                           integrator=integrator)
+                x0 = np.concatenate([X[k] * scale, tail])
+                if sensitivities:
+                    x, S, w = prob.integrate_exact_sensitivity(x0, pieces[k], scale, integrator=integrator)
+                    sens.append(S)
+                else:
+                    try:
+                        x, w = prob.integrate_exact_arc(x0, pieces[k], integrator=integrator)
+                    except RuntimeError:  # CVODES's error test failed (160 rpm no-act): as the
+                        return shoot(X, True)  # sensitivities' smaller steps, which pass there
                 ends.append(x[:dim] / scale)
-                sens.append(S)
                 work += w
-            defect = np.array(ends) - np.roll(X, -1, axis=0)
-            largest = float(np.abs(defect).max())
-            if largest <= tolerance or step == max_newton:
-                break
-            # Newton on (X_k): G_k dX_k - dX_{k+1} = -defect_k, a block-cyclic system of arcs x dim
+            return np.array(ends) - np.roll(X, -1, axis=0), (sens if sensitivities else None), work
+
+        def factorised(sens):  # G_k dX_k - dX_{k+1} = -defect_k: block-cyclic, arcs x dim
             A = np.zeros((arcs * dim, arcs * dim))
             for k, G in enumerate(sens):
                 A[k * dim:(k + 1) * dim, k * dim:(k + 1) * dim] = G
                 j = (k + 1) % arcs
                 A[k * dim:(k + 1) * dim, j * dim:(j + 1) * dim] -= np.eye(dim)
-            X = X + np.linalg.solve(A, -defect.ravel()).reshape(arcs, dim)
+            return linalg.lu_factor(A)
+
+        # chord steps (the last sensitivities kept, the arcs integrated without them: ~8x cheaper)
+        # while each cuts the defect by ``chord_contraction``, else a Newton step
+        defect, sens, work = shoot(X, True)
+        lu, X_sens = factorised(sens), X
+        largest = float(np.abs(defect).max())
+        step = 0
+        while largest > tolerance and step < max_newton:
+            X = X + linalg.lu_solve(lu, -defect.ravel()).reshape(arcs, dim)
+            step += 1
+            before = largest
+            defect, new, work = shoot(X, False)
+            largest = float(np.abs(defect).max())
+            if new is None and largest > tolerance and largest > chord_contraction * before:
+                defect, new, work = shoot(X, True)
+                largest = float(np.abs(defect).max())
+            if new is not None:
+                sens, lu, X_sens = new, factorised(new), X
+        # the multipliers from sensitivities at the orbit, or within 1e-3 of it
+        # (the defect and power stay the last pass's: the integrations differ by ~1e-7)
+        if np.abs(X - X_sens).max() > 1e-3:
+            sens = shoot(X, True)[1]
         monodromy = np.eye(dim)
         for S in sens:
             monodromy = S @ monodromy

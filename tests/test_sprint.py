@@ -154,6 +154,8 @@ def test_the_variational_sensitivity_is_the_derivative_of_the_exact_simulation(s
         assert np.allclose(x, x_plain, rtol=1e-6, atol=1e-8), integrator
         assert work == pytest.approx(work_plain, rel=1e-6), integrator
         assert np.abs(S - fd).max() <= 1e-3 * max(1.0, np.abs(fd).max()), integrator
+    x, work = prob.integrate_exact_arc(x0, segs, integrator="cvodes")  # (the orbits' chord steps)
+    assert np.allclose(x, x_plain, rtol=1e-6, atol=1e-8) and work == pytest.approx(work_plain, rel=1e-6)
     with pytest.raises(ValueError, match="integrator must be"):
         prob.integrate_exact_sensitivity(x0, segs, scale, integrator="rk4")
 
@@ -181,7 +183,8 @@ def test_the_upper_branch_without_activation_dynamics_is_open_loop_unstable():
     orbit = sol.periodic_orbit()
     assert orbit.converged and orbit.largest_defect <= 1e-6 and 1 <= orbit.newton_steps <= 5
     assert orbit.mean_power == pytest.approx(sol.mean_power, rel=5e-3)
-    by_radau = sol.periodic_orbit(integrator="radau")  # (CVODES by default: the same orbit)
+    # CVODES and chord steps by default: the same orbit as scipy's Radau and Newton steps only
+    by_radau = sol.periodic_orbit(integrator="radau", chord_contraction=0.0)
     assert by_radau.converged and by_radau.mean_power == pytest.approx(orbit.mean_power, rel=1e-6)
     assert abs(by_radau.multipliers[0]) == pytest.approx(abs(orbit.multipliers[0]), rel=1e-3)
     assert orbit.state_difference_rms < 0.02  # (scaled: l_CE in l_opt, foot angle in rad)
