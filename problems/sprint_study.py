@@ -68,9 +68,12 @@ class SprintStudySettings:
     cadence_step_rpm: float = 5.0
     # IPOPT iterations per continuation step before the step is halved (120 -> 115 rpm took 209).
     # Of 156 converged walk steps (two sweeps from scratch and the stored points, 2026-12-17) 11
-    # took over 250 and 1 over 300 (349); 48 failed, each at the budget (400: ~12 s).  300 makes a
-    # failure ~3 s cheaper at the cost of halving the rare longer step
-    continuation_max_iter: int = 300
+    # took over 250 and 1 over 300 (349); 48 failed, each at the budget (400: ~12 s).  Of 222
+    # converged steps (the stored points and a sweep from scratch, 2026-12-23) half took <= 15,
+    # 9 over 200; its 17 failed steps all ran to 300 (146 + 40 s), and a step that failed at 300
+    # converged once halved in 7-84.  200 makes each failure a third cheaper at the cost of
+    # halving the rare longer step
+    continuation_max_iter: int = 200
     # the order update (exchange the switches at a collapsed phase, solve again) after a continued
     # point: off.  In the sweep 110-170 rpm it never converged in 400 iterations (6 of 6 points,
     # 160-330 s each), but at 130-170 rpm those trials started from a rotated event list (fixed,
@@ -189,6 +192,11 @@ class SprintStudySettings:
     # on a branch that ends near 215 rpm (868 W at 210 rpm); the route reached 1100 W at 220 rpm,
     # and the committed points walked down from such a point lie 1-30 % higher at 160-210 rpm
     follow_new_branches: bool = True
+    # the smallest walk step [rpm] of such a revisit where the point it may replace is solved
+    # (None: as every walk, cadence_step_rpm / 8): in a sweep from scratch (2026-12-23) the standard
+    # 200 rpm point's revisit from 210 rpm failed 5 steps of 0.625-5 rpm, 115 s of a worker, and
+    # kept the point as it was.  A failed point solved again from a neighbour still halves to the end
+    revisit_min_step_rpm: float | None = 2.5
     # a walked point whose on/off power exceeds its seed's by more than this fraction per rpm of
     # the walk has jumped to another branch (branch_jump) and is followed back like a point of
     # the free-STIM route (None: off).  Along a branch the power changes by at most ~1.2 % per
@@ -250,6 +258,8 @@ class SprintStudySettings:
             raise ValueError(f"refine_untrusted_mesh_factor must be a whole number >= 2 or None, got {f}.")
         if self.solve_wall_time_s is not None and not self.solve_wall_time_s > 0:
             raise ValueError(f"solve_wall_time_s must be > 0 [s] or None, got {self.solve_wall_time_s}.")
+        if self.revisit_min_step_rpm is not None and not self.revisit_min_step_rpm > 0:
+            raise ValueError(f"revisit_min_step_rpm must be > 0 [rpm] or None, got {self.revisit_min_step_rpm}.")
         for name in ("cadence_step_rpm", "smooth_cadence_step_rpm", "resimulation_tolerance",
                      "resimulation_state_tolerance", "refine_untrusted_max_error"):
             if not getattr(self, name) > 0:
@@ -348,7 +358,10 @@ def _on_off_from_seed(args, settings, seed, study):
         return prob, sol, [dict(sol.summary(), cadence_rpm=float(args["cadence_rpm"]),
                                 from_rpm=float(args["cadence_rpm"]), from_formulation=stored_formulation(seed))]
     if seed["model"] == args["model"]:
+        # (a revisit that may only replace a solved point gives up sooner)
+        least = study.revisit_min_step_rpm if seed.get("solved_already") else None
         return continue_on_off(settings, stored, study.cadence_step_rpm, log=_log, update_order=study.order_update,
+                               min_step_rpm=least,
                                smooth_step_rpm=study.smooth_cadence_step_rpm, hard_switches=study.hard_switches,
                                conversion_settings=full_budget, branch_change_gain_per_rpm=study.branch_jump_per_rpm,
                                branch_change_max_iter=(study.branch_change_max_iter
@@ -925,7 +938,7 @@ def follow_new_branch(key, point, results, grid):
         if nb is None:
             continue
         if start is not None and _branch_start(nb) != start and away(j, start, i):
-            out.append((k2, dict(point, branch_of=start, follows_branch=True)))
+            out.append((k2, dict(point, branch_of=start, follows_branch=True, solved_already=bool(nb.get("success")))))
         elif point.get("success") and not nb.get("success"):
             # a failed neighbour from this point, on this point's branch (None: the first): in a
             # sweep from scratch the walk 120 -> 130 rpm without activation dynamics failed where
@@ -933,7 +946,7 @@ def follow_new_branch(key, point, results, grid):
             out.append((k2, dict(point, branch_of=start, follows_branch=True)))
         s2 = _branch_start(nb) if nb.get("success") else None
         if s2 is not None and s2 != start and away(i, s2, j):
-            out.append((key, dict(nb, branch_of=s2, follows_branch=True)))
+            out.append((key, dict(nb, branch_of=s2, follows_branch=True, solved_already=bool(point.get("success")))))
         elif not point.get("success") and nb.get("success"):
             # a failed point from each solved neighbour (run_sweep skips the one it failed from):
             # in a sweep from scratch the walk 220 -> 240 rpm without activation dynamics failed
@@ -947,7 +960,7 @@ def follow_new_branch(key, point, results, grid):
         for j in ([max(below)] if below else []) + ([min(above)] if above else []):
             k2, nb = at(j)
             if nb is not None:
-                out.append((k2, dict(waypoint, follows_branch=True)))
+                out.append((k2, dict(waypoint, follows_branch=True, solved_already=bool(nb.get("success")))))
     return out
 
 

@@ -797,6 +797,29 @@ def test_no_revisit_from_the_seed_a_point_was_solved_from(tmp_path):
     assert res["p2"]["success"]
 
 
+def test_a_revisit_that_may_only_replace_a_solved_point_gives_up_sooner(monkeypatch):
+    """A walk from another branch to a point already solved halves its steps down to
+    SprintStudySettings.revisit_min_step_rpm only; one to a failed point, or an ordinary walk, down
+    to the walk's default (cadence_step_rpm / 8)."""
+    from pathlib import Path
+
+    from problems import sprint_study
+    from problems.sprint_study import SprintStudySettings, _on_off_from_seed, _point_settings, point_args
+
+    seen = []
+    monkeypatch.setattr(sprint_study, "continue_on_off", lambda *a, **kw: seen.append(kw.get("min_step_rpm")))
+    stored = json.loads((Path(__file__).parent.parent / "results" / "van_soest" / "points"
+                         / "standard_150rpm.json").read_text())
+    study = SprintStudySettings()
+    args = point_args(study, "standard", 160.0)
+    for seed in (dict(stored, follows_branch=True, solved_already=True), dict(stored, follows_branch=True),
+                 dict(stored, follows_branch=True, solved_already=False), stored):
+        _on_off_from_seed(args, _point_settings(args, study), seed, study)
+    assert seen == [study.revisit_min_step_rpm, None, None, None] and study.revisit_min_step_rpm == 2.5
+    with pytest.raises(ValueError, match="revisit_min_step_rpm"):
+        SprintStudySettings(revisit_min_step_rpm=0.0)
+
+
 def test_the_sprint_follows_a_point_of_the_free_stim_route_back():
     """follow_new_branch on a sweep 180-240 rpm: 220 came by the free-STIM route after its walk from
     210 failed; 230 continued from 220 (on its branch), 240 failed.  From 220: 210 (another branch) and 240 (failed)
@@ -817,8 +840,10 @@ def test_the_sprint_follows_a_point_of_the_free_stim_route_back():
     asked = follow_new_branch("standard_220rpm", results["standard_220rpm"], results, grid)
     assert sorted(k for k, _ in asked) == ["standard_210rpm"]  # 240 is not a grid neighbour of 220
     assert all(seed["branch_of"] == "standard_220rpm" for _, seed in asked)
+    assert all(seed["solved_already"] for _, seed in asked)  # 210 is solved: the revisit may only replace it
     assert follow_new_branch("standard_230rpm", results["standard_230rpm"], results, grid) == \
-        [("standard_240rpm", dict(results["standard_230rpm"], branch_of="standard_220rpm", follows_branch=True))]
+        [("standard_240rpm", dict(results["standard_230rpm"], branch_of="standard_220rpm", follows_branch=True,
+                                  solved_already=False))]
     # 210 solved again from 220: more power, replaces it, and its follow-up goes on to 200 only
     new = accept_branch(dict(results["standard_210rpm"], on_off_power_W=1129.0, seeded_by="standard_220rpm"),
                         results["standard_210rpm"], asked[0][1])
