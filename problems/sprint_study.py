@@ -68,12 +68,13 @@ class SprintStudySettings:
     cadence_step_rpm: float = 5.0
     # IPOPT iterations per continuation step before the step is halved (120 -> 115 rpm took 209).
     # Of 156 converged walk steps (two sweeps from scratch and the stored points, 2026-12-17) 11
-    # took over 250 and 1 over 300 (349); 48 failed, each at the budget (400: ~12 s).  Of 222
-    # converged steps (the stored points and a sweep from scratch, 2026-12-23) half took <= 15,
-    # 9 over 200; its 17 failed steps all ran to 300 (146 + 40 s), and a step that failed at 300
-    # converged once halved in 7-84.  200 makes each failure a third cheaper at the cost of
-    # halving the rare longer step
-    continuation_max_iter: int = 200
+    # took over 250 and 1 over 300 (349); 48 failed, each at the budget (400: ~12 s).  300 makes a
+    # failure ~3 s cheaper at the cost of halving the rare longer step.  (200 was tried,
+    # 2026-12-23: of 222 converged steps 9 took more; in a sweep from scratch the walks then failed
+    # elsewhere, the free-STIM route that had found the standard model's upper branch at 210 rpm
+    # was not taken, and the points at 180-240 rpm of both models ended 4-28 % lower, in about as
+    # much work)
+    continuation_max_iter: int = 300
     # the order update (exchange the switches at a collapsed phase, solve again) after a continued
     # point: off.  In the sweep 110-170 rpm it never converged in 400 iterations (6 of 6 points,
     # 160-330 s each), but at 130-170 rpm those trials started from a rotated event list (fixed,
