@@ -196,8 +196,10 @@ class SprintStudySettings:
     # the smallest walk step [rpm] of such a revisit where the point it may replace is solved
     # (None: as every walk, cadence_step_rpm / 8): in a sweep from scratch (2026-12-23) the standard
     # 200 rpm point's revisit from 210 rpm failed 5 steps of 0.625-5 rpm, 115 s of a worker, and
-    # kept the point as it was.  A failed point solved again from a neighbour still halves to the end
-    revisit_min_step_rpm: float | None = 2.5
+    # kept the point as it was.  With 2.5 the revisit of 170 rpm without activation dynamics from
+    # 180 gave up where 1.25 rpm steps had reached 1651 W against the 1615 W kept (160 rpm then
+    # 1609 against 1619 W).  A failed point solved again from a neighbour still halves to the end
+    revisit_min_step_rpm: float | None = 1.25
     # a walked point whose on/off power exceeds its seed's by more than this fraction per rpm of
     # the walk has jumped to another branch (branch_jump) and is followed back like a point of
     # the free-STIM route (None: off).  Along a branch the power changes by at most ~1.2 % per

@@ -815,7 +815,7 @@ def test_a_revisit_that_may_only_replace_a_solved_point_gives_up_sooner(monkeypa
     for seed in (dict(stored, follows_branch=True, solved_already=True), dict(stored, follows_branch=True),
                  dict(stored, follows_branch=True, solved_already=False), stored):
         _on_off_from_seed(args, _point_settings(args, study), seed, study)
-    assert seen == [study.revisit_min_step_rpm, None, None, None] and study.revisit_min_step_rpm == 2.5
+    assert seen == [study.revisit_min_step_rpm, None, None, None] and study.revisit_min_step_rpm == 1.25
     with pytest.raises(ValueError, match="revisit_min_step_rpm"):
         SprintStudySettings(revisit_min_step_rpm=0.0)
 
