@@ -813,8 +813,9 @@ class IsokineticSprint:
         """CasADi's CVODES over one segment of constant STIM, time scaled to [0, 1]: state (x, S),
         S the d x d scaled sensitivity of the variational equations (as in
         :meth:`integrate_exact_sensitivity`); parameters (t_start, duration, STIM, crank speed,
-        scale); the crank work as its quadrature."""
-        if d not in self._cvodes_arcs and d == 0:  # the state alone (no sensitivity)
+        scale); the crank work as its quadrature.  ``d`` = 0: the state alone, parameters (t_start,
+        duration, STIM, crank speed)."""
+        if d not in self._cvodes_arcs and d == 0:
             F = self._functions["forward"]
             nx, n = F.size1_in(1), F.size1_in(2)
             x, tau, p = ca.SX.sym("x", nx), ca.SX.sym("tau"), ca.SX.sym("p", 2 + n + 1)
@@ -2439,7 +2440,8 @@ class SprintSolution:
         multipliers (from sensitivities at the orbit found); ``converged`` False if ``max_newton``
         steps did not reach ``tolerance``.  The steps are chord steps (the last sensitivities
         kept, the arcs integrated without them) while each cuts the largest defect by
-        ``chord_contraction``, else Newton steps (no-act 200 rpm: 10.4 s with Newton steps only).  ``integrator``: of the arcs and their sensitivities,
+        ``chord_contraction``, else Newton steps (no-act 200 rpm: 8.1 s against 10.4 s with
+        Newton steps only; 0 gives Newton steps only).  ``integrator``: of the arcs and their sensitivities,
         :meth:`IsokineticSprint.integrate_exact_sensitivity`'s (CVODES by default: the orbits of the
         model without activation dynamics at 150 and 180 rpm in 16.0 and 14.7 s against 23.2 and
         20.1 s with Radau, the same Newton steps, power equal to 6e-8)."""
