@@ -46,6 +46,8 @@ COLD_START_RPM = (120.0, 150.0)
 
 # bounds of the reserve moment on the foot angle [N m]: the reference guess needs -292..74 N m
 RESERVE_BOUND_NM = 400.0
+# CVODES over one arc of the exact model, with or without its sensitivities (IsokineticSprint._cvodes_arc)
+_CVODES_ARC_OPTIONS = {"abstol": 1e-10, "reltol": 1e-9, "max_num_steps": 200000}
 
 
 @dataclass(frozen=True)
@@ -822,7 +824,7 @@ class IsokineticSprint:
             xdot, power = F(p[0] + p[1] * tau, x, p[2:2 + n], p[2 + n])
             self._cvodes_arcs[0] = ca.integrator("exact_arc_state", "cvodes",
                                                  {"x": x, "p": p, "t": tau, "ode": p[1] * xdot, "quad": p[1] * power},
-                                                 0.0, 1.0, {"abstol": 1e-10, "reltol": 1e-9, "max_num_steps": 200000})
+                                                 0.0, 1.0, _CVODES_ARC_OPTIONS)
         if d not in self._cvodes_arcs:
             F, Jf = self._functions["forward"], self._functions["forward_jac"]
             nx, n = F.size1_in(1), F.size1_in(2)
@@ -833,8 +835,7 @@ class IsokineticSprint:
             G = Jf(a + h * tau, x, u, om)[:d, :d] * (ca.repmat(sc.T, d, 1) / ca.repmat(sc, 1, d))
             dae = {"x": ca.vertcat(x, ca.vec(S)), "p": p, "t": tau, "ode": ca.vertcat(h * xdot, ca.vec(h * (G @ S))),
                    "quad": h * power}
-            self._cvodes_arcs[d] = ca.integrator("exact_arc", "cvodes", dae, 0.0, 1.0,
-                                                 {"abstol": 1e-10, "reltol": 1e-9, "max_num_steps": 200000})
+            self._cvodes_arcs[d] = ca.integrator("exact_arc", "cvodes", dae, 0.0, 1.0, _CVODES_ARC_OPTIONS)
         return self._cvodes_arcs[d]
 
     def integrate_exact_arc(self, x0, segments, integrator="radau"):
