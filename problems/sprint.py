@@ -817,14 +817,6 @@ class IsokineticSprint:
         :meth:`integrate_exact_sensitivity`); parameters (t_start, duration, STIM, crank speed,
         scale); the crank work as its quadrature.  ``d`` = 0: the state alone, parameters (t_start,
         duration, STIM, crank speed)."""
-        if d not in self._cvodes_arcs and d == 0:
-            F = self._functions["forward"]
-            nx, n = F.size1_in(1), F.size1_in(2)
-            x, tau, p = ca.SX.sym("x", nx), ca.SX.sym("tau"), ca.SX.sym("p", 2 + n + 1)
-            xdot, power = F(p[0] + p[1] * tau, x, p[2:2 + n], p[2 + n])
-            self._cvodes_arcs[0] = ca.integrator("exact_arc_state", "cvodes",
-                                                 {"x": x, "p": p, "t": tau, "ode": p[1] * xdot, "quad": p[1] * power},
-                                                 0.0, 1.0, _CVODES_ARC_OPTIONS)
         if d not in self._cvodes_arcs:
             F, Jf = self._functions["forward"], self._functions["forward_jac"]
             nx, n = F.size1_in(1), F.size1_in(2)
@@ -835,7 +827,7 @@ class IsokineticSprint:
             G = Jf(a + h * tau, x, u, om)[:d, :d] * (ca.repmat(sc.T, d, 1) / ca.repmat(sc, 1, d))
             dae = {"x": ca.vertcat(x, ca.vec(S)), "p": p, "t": tau, "ode": ca.vertcat(h * xdot, ca.vec(h * (G @ S))),
                    "quad": h * power}
-            self._cvodes_arcs[d] = ca.integrator("exact_arc", "cvodes", dae, 0.0, 1.0, _CVODES_ARC_OPTIONS)
+            self._cvodes_arcs[d] = ca.integrator(f"exact_arc_{d}", "cvodes", dae, 0.0, 1.0, _CVODES_ARC_OPTIONS)
         return self._cvodes_arcs[d]
 
     def integrate_exact_arc(self, x0, segments, integrator="radau"):
